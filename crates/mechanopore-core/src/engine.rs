@@ -1,0 +1,1034 @@
+//! The engine: `Engine::new(model, state)` → `run(n)` → `snapshot()`.
+//!
+//! One step of the modified velocity-Verlet scheme (Groot & Warren 1997; physics.md §3):
+//!
+//! ```text
+//! r ← r + Δt v + ½ Δt² F/m             (then x-periodicity and the wall-crossing rule, §4.5)
+//! ṽ = v + λ Δt F/m,   ω̃ = ω + λ Δt τ/I
+//! F', τ' = forces(r, ṽ, ω̃, noise of this step)
+//! v ← v + ½ Δt (F + F')/m,   ω ← ω + ½ Δt (τ + τ')/I
+//! ```
+//!
+//! Neighbours: a cell list rebuilt every step by a counting sort (cells at least the largest
+//! cutoff, x-major order). Pair forces are summed in a fixed order that does not depend on the
+//! thread count: the cell columns are cut into an even number of strips (fixed by the box, not by
+//! the threads); a strip writes only to its own cells and the first column of the next strip, so
+//! even strips run in parallel, then odd strips. Results are bitwise equal on any thread count.
+
+use rayon::prelude::*;
+
+use crate::error::{invalid_model, invalid_state, Error, Result};
+use crate::forces::{fdpd_pair, wall_force, PairForce, PairParams, WallParams};
+use crate::model::{LateralWeight, Model};
+use crate::observe::{self, Fields, Thermo};
+use crate::rng::{self, Noise, Stream};
+use crate::state::State;
+use crate::walls::Walls;
+
+/// A raw pointer that may cross threads. Every use writes indices that the strip/chunk
+/// partition makes disjoint between the tasks that run at the same time.
+#[derive(Clone, Copy)]
+struct SyncPtr<T>(*mut T);
+unsafe impl<T> Send for SyncPtr<T> {}
+unsafe impl<T> Sync for SyncPtr<T> {}
+impl<T> SyncPtr<T> {
+    /// # Safety
+    /// `i` is in bounds and no other task touches index `i` concurrently.
+    #[inline(always)]
+    unsafe fn at(self, i: usize) -> *mut T {
+        self.0.add(i)
+    }
+}
+
+const CHUNK: usize = 4096;
+const BATCH: usize = 64;
+
+/// The cell grid of the neighbour search.
+#[derive(Debug, Clone, Copy)]
+struct Grid {
+    ncx: usize,
+    ncy: usize,
+    inv_csx: f64,
+    inv_csy: f64,
+}
+
+impl Grid {
+    #[inline(always)]
+    fn cell(&self, x: f64, y: f64) -> usize {
+        let cx = ((x * self.inv_csx) as isize).clamp(0, self.ncx as isize - 1) as usize;
+        let cy = ((y * self.inv_csy) as isize).clamp(0, self.ncy as isize - 1) as usize;
+        cx * self.ncy + cy
+    }
+}
+
+/// Working copies of the particles in cell order (velocities are the predicted ṽ, ω̃).
+#[derive(Debug, Default, Clone)]
+struct Work {
+    x: Vec<f64>,
+    y: Vec<f64>,
+    vx: Vec<f64>,
+    vy: Vec<f64>,
+    spin: Vec<f64>,
+    fx: Vec<f64>,
+    fy: Vec<f64>,
+    tq: Vec<f64>,
+    id: Vec<u32>,
+    kind: Vec<u8>,
+}
+
+impl Work {
+    fn resize(&mut self, n: usize) {
+        for v in [
+            &mut self.x,
+            &mut self.y,
+            &mut self.vx,
+            &mut self.vy,
+            &mut self.spin,
+            &mut self.fx,
+            &mut self.fy,
+            &mut self.tq,
+        ] {
+            v.resize(n, 0.0);
+        }
+        self.id.resize(n, 0);
+        self.kind.resize(n, 0);
+    }
+}
+
+/// Read-only context of the pair loop.
+struct PairCtx<'a> {
+    grid: Grid,
+    lx: f64,
+    ly: f64,
+    periodic_y: bool,
+    cell_start: &'a [u32],
+    w: &'a Work,
+    params: &'a [PairParams],
+    nk: usize,
+    r2_max: f64,
+    seed: u32,
+    step: u64,
+    noise: Noise,
+}
+
+struct Out {
+    fx: SyncPtr<f64>,
+    fy: SyncPtr<f64>,
+    tq: SyncPtr<f64>,
+}
+
+struct Batch {
+    n: usize,
+    i: [u32; BATCH],
+    j: [u32; BATCH],
+    dx: [f64; BATCH],
+    dy: [f64; BATCH],
+    r2: [f64; BATCH],
+}
+
+impl<'a> PairCtx<'a> {
+    /// Evaluates the batched pairs: noise for all lanes at once (SIMD Philox), the kernel in a
+    /// branch-free lane loop, then the scatter.
+    #[inline(always)]
+    fn flush<const T: bool>(&self, b: &mut Batch, out: &Out, virial: &mut f64) {
+        let w = self.w;
+        let mut ctr = [[0u32; BATCH]; 4];
+        let (s_lo, s_hi) = (self.step as u32, (self.step >> 32) as u32);
+        for l in 0..b.n {
+            let (a, c) = (w.id[b.i[l] as usize], w.id[b.j[l] as usize]);
+            ctr[0][l] = a.min(c);
+            ctr[1][l] = a.max(c);
+            ctr[2][l] = s_lo;
+            ctr[3][l] = s_hi;
+        }
+        rng::philox4x32_10_lanes(&mut ctr, rng::key(self.seed, Stream::Pair));
+        let mut f = [PairForce::default(); BATCH];
+        for l in 0..b.n {
+            let (i, j) = (b.i[l] as usize, b.j[l] as usize);
+            let (xi1, xi2) =
+                rng::unit_pair(self.noise, [ctr[0][l], ctr[1][l], ctr[2][l], ctr[3][l]]);
+            let p = &self.params[w.kind[i] as usize * self.nk + w.kind[j] as usize];
+            let r2 = b.r2[l];
+            // pairs of kinds with a shorter cutoff than the grid's are masked out, branch-free
+            let inside = if r2 < p.r_cut * p.r_cut { 1.0 } else { 0.0 };
+            let r = r2.sqrt().min(p.r_cut);
+            let mut pf = fdpd_pair::<T>(
+                p,
+                b.dx[l],
+                b.dy[l],
+                r,
+                w.vx[i] - w.vx[j],
+                w.vy[i] - w.vy[j],
+                0.5 * (w.spin[i] + w.spin[j]),
+                xi1,
+                xi2,
+                1.0,
+            );
+            pf.fx *= inside;
+            pf.fy *= inside;
+            pf.torque *= inside;
+            pf.virial *= inside;
+            f[l] = pf;
+        }
+        for l in 0..b.n {
+            let (i, j) = (b.i[l] as usize, b.j[l] as usize);
+            *virial += f[l].virial;
+            // SAFETY: i and j lie in cells owned by the running strip (see module docs).
+            unsafe {
+                *out.fx.at(i) += f[l].fx;
+                *out.fy.at(i) += f[l].fy;
+                *out.fx.at(j) -= f[l].fx;
+                *out.fy.at(j) -= f[l].fy;
+                if T {
+                    *out.tq.at(i) += f[l].torque;
+                    *out.tq.at(j) += f[l].torque;
+                }
+            }
+        }
+        b.n = 0;
+    }
+
+    /// Appends the pair when it is within the largest cutoff (branch-free compaction).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn push<const T: bool>(
+        &self,
+        b: &mut Batch,
+        out: &Out,
+        virial: &mut f64,
+        i: usize,
+        j: usize,
+        dx: f64,
+        dy: f64,
+    ) {
+        let r2 = dx * dx + dy * dy;
+        let l = b.n;
+        b.i[l] = i as u32;
+        b.j[l] = j as u32;
+        b.dx[l] = dx;
+        b.dy[l] = dy;
+        b.r2[l] = r2;
+        b.n += (r2 < self.r2_max && r2 > 0.0) as usize;
+        if b.n == BATCH {
+            self.flush::<T>(b, out, virial);
+        }
+    }
+
+    /// All pairs whose first particle lies in columns [c0, c1); returns Σ r·F^C.
+    fn strip<const T: bool>(&self, c0: usize, c1: usize, out: &Out) -> f64 {
+        let g = self.grid;
+        let w = self.w;
+        let mut virial = 0.0;
+        let mut b = Batch {
+            n: 0,
+            i: [0; BATCH],
+            j: [0; BATCH],
+            dx: [0.0; BATCH],
+            dy: [0.0; BATCH],
+            r2: [0.0; BATCH],
+        };
+        for cx in c0..c1 {
+            let (cxn, sxn) = if cx + 1 == g.ncx {
+                (0, self.lx)
+            } else {
+                (cx + 1, 0.0)
+            };
+            for cy in 0..g.ncy {
+                let c = cx * g.ncy + cy;
+                let (s0, s1) = (self.cell_start[c] as usize, self.cell_start[c + 1] as usize);
+                if s0 == s1 {
+                    continue;
+                }
+                // same cell
+                for i in s0..s1 {
+                    for j in i + 1..s1 {
+                        self.push::<T>(
+                            &mut b,
+                            out,
+                            &mut virial,
+                            i,
+                            j,
+                            w.x[i] - w.x[j],
+                            w.y[i] - w.y[j],
+                        );
+                    }
+                }
+                // half stencil: (cx, cy+1), (cx+1, cy-1), (cx+1, cy), (cx+1, cy+1)
+                let up = if cy + 1 < g.ncy {
+                    Some((cy + 1, 0.0))
+                } else if self.periodic_y {
+                    Some((0, self.ly))
+                } else {
+                    None
+                };
+                let down = if cy > 0 {
+                    Some((cy - 1, 0.0))
+                } else if self.periodic_y {
+                    Some((g.ncy - 1, -self.ly))
+                } else {
+                    None
+                };
+                let stencil = [
+                    up.map(|(y, sy)| (cx, y, 0.0, sy)),
+                    down.map(|(y, sy)| (cxn, y, sxn, sy)),
+                    Some((cxn, cy, sxn, 0.0)),
+                    up.map(|(y, sy)| (cxn, y, sxn, sy)),
+                ];
+                for (ncx, ncy, sx, sy) in stencil.into_iter().flatten() {
+                    let n = ncx * g.ncy + ncy;
+                    let (t0, t1) = (self.cell_start[n] as usize, self.cell_start[n + 1] as usize);
+                    for i in s0..s1 {
+                        let (xi, yi) = (w.x[i] - sx, w.y[i] - sy);
+                        for j in t0..t1 {
+                            self.push::<T>(
+                                &mut b,
+                                out,
+                                &mut virial,
+                                i,
+                                j,
+                                xi - w.x[j],
+                                yi - w.y[j],
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        self.flush::<T>(&mut b, out, &mut virial);
+        virial
+    }
+}
+
+/// A running simulation.
+pub struct Engine {
+    model: Model,
+    nk: usize,
+    params: Vec<PairParams>,
+    transverse: bool,
+    wall: WallParams,
+    walls: Walls,
+    grid: Grid,
+    strips: Vec<(usize, usize)>,
+    pool: rayon::ThreadPool,
+    threads: usize,
+    max_disp2: f64,
+    st: State,
+    step: u64,
+    crossings: u64,
+    virial: f64,
+    fields: Option<Fields>,
+    cell_start: Vec<u32>,
+    cell_of: Vec<u32>,
+    order: Vec<u32>,
+    work: Work,
+}
+
+fn pair_table(model: &Model) -> Vec<PairParams> {
+    let nk = model.kinds.len();
+    let mut t = vec![PairParams::new(0.0, 0.0, 0.0, 1.0, model.kbt, model.dt); nk * nk];
+    for p in &model.pairs {
+        let (a, b) = (
+            model.kind_index(&p.kind_a).unwrap(),
+            model.kind_index(&p.kind_b).unwrap(),
+        );
+        let pp = PairParams::new(p.a, p.gamma_par, p.gamma_perp, p.r_cut, model.kbt, model.dt);
+        t[a * nk + b] = pp;
+        t[b * nk + a] = pp;
+    }
+    t
+}
+
+fn wall_params(model: &Model) -> WallParams {
+    let w = &model.wall;
+    WallParams::new(
+        w.a,
+        w.gamma_par,
+        w.gamma_perp,
+        w.alpha,
+        w.r_cut,
+        w.lateral_weight == LateralWeight::Double,
+        model.kbt,
+        model.dt,
+    )
+}
+
+impl Engine {
+    /// Builds an engine. With `recompute_forces` the forces and torques of `state` are replaced
+    /// by an evaluation at the current positions and velocities (noise of step `step`); without
+    /// it they are taken as given (restart from a checkpoint, bitwise).
+    pub fn new(
+        model: Model,
+        mut state: State,
+        step: u64,
+        threads: usize,
+        recompute_forces: bool,
+    ) -> Result<Engine> {
+        model.validate()?;
+        if threads == 0 {
+            return Err(invalid_model("threads", "must be >= 1"));
+        }
+        let nk = model.kinds.len();
+        if recompute_forces {
+            let n = state.x.len();
+            state.fx = vec![0.0; n];
+            state.fy = vec![0.0; n];
+            state.torque = vec![0.0; n];
+        }
+        state.validate(nk)?;
+        let cut = model.max_cutoff();
+        let ncx = (model.lx / cut).floor() as usize;
+        let ncy = ((model.ly / cut).floor() as usize).max(1);
+        let grid = Grid {
+            ncx,
+            ncy,
+            inv_csx: ncx as f64 / model.lx,
+            inv_csy: ncy as f64 / model.ly,
+        };
+        let mut ns = (ncx / 2).max(2);
+        if ns % 2 == 1 {
+            ns -= 1;
+        }
+        let strips = (0..ns)
+            .map(|s| (s * ncx / ns, (s + 1) * ncx / ns))
+            .collect();
+        let walls = Walls::new(
+            &model.polylines,
+            model.lx,
+            model.ly,
+            ncx,
+            ncy,
+            model.wall.r_cut + 0.5 * cut,
+        );
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| invalid_model("threads", e.to_string()))?;
+        let min_cut = model
+            .pairs
+            .iter()
+            .map(|p| p.r_cut)
+            .fold(model.wall.r_cut, f64::min);
+        let transverse = model.pairs.iter().any(|p| p.gamma_perp > 0.0);
+        let n = state.len();
+        let mut e = Engine {
+            params: pair_table(&model),
+            wall: wall_params(&model),
+            nk,
+            transverse,
+            walls,
+            grid,
+            strips,
+            pool,
+            threads,
+            max_disp2: (0.25 * min_cut).powi(2),
+            st: state,
+            step,
+            crossings: 0,
+            virial: 0.0,
+            fields: None,
+            cell_start: vec![0; ncx * ncy + 1],
+            cell_of: vec![0; n],
+            order: vec![0; n],
+            work: Work::default(),
+            model,
+        };
+        e.check_positions()?;
+        if !e.model.spin {
+            e.st.spin.iter_mut().for_each(|w| *w = 0.0);
+        }
+        if recompute_forces {
+            e.compute_forces(0.0);
+            e.scatter_forces_only();
+        }
+        Ok(e)
+    }
+
+    fn check_positions(&self) -> Result<()> {
+        let m = &self.model;
+        for i in 0..self.st.len() {
+            let (x, y) = (self.st.x[i], self.st.y[i]);
+            let id = self.st.id[i];
+            if !(0.0..m.lx).contains(&x)
+                || !(0.0..=m.ly).contains(&y)
+                || (m.periodic_y && y >= m.ly)
+            {
+                return Err(invalid_state(
+                    "x",
+                    format!(
+                        "particle {id} at ({x}, {y}) is outside the box [0, {}) x [0, {})",
+                        m.lx, m.ly
+                    ),
+                ));
+            }
+            if self.walls.is_solid(self.walls.cell_of(x, y)) {
+                return Err(invalid_state(
+                    "x",
+                    format!("particle {id} at ({x}, {y}) is inside a wall"),
+                ));
+            }
+            let mut inside = false;
+            self.walls
+                .for_each_nearest(x, y, |n| inside |= n.signed < 0.0);
+            if inside {
+                return Err(invalid_state(
+                    "x",
+                    format!("particle {id} at ({x}, {y}) is inside a wall"),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The model this engine runs.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// Current step number.
+    pub fn step(&self) -> u64 {
+        self.step
+    }
+
+    /// Number of worker threads.
+    pub fn threads(&self) -> usize {
+        self.threads
+    }
+
+    /// A copy of the state (arrays in the engine's current order; use `id` for identity).
+    pub fn snapshot(&self) -> State {
+        self.st.clone()
+    }
+
+    /// Borrow the state.
+    pub fn state(&self) -> &State {
+        &self.st
+    }
+
+    /// Changes the time step (soft start); σ/√Δt is recomputed.
+    pub fn set_dt(&mut self, dt: f64) -> Result<()> {
+        if !(dt.is_finite() && dt > 0.0) {
+            return Err(invalid_model(
+                "dt",
+                format!("must be a finite number > 0, got {dt}"),
+            ));
+        }
+        self.model.dt = dt;
+        self.params = pair_table(&self.model);
+        self.wall = wall_params(&self.model);
+        Ok(())
+    }
+
+    /// Changes the body force.
+    pub fn set_body_force(&mut self, f: [f64; 2]) -> Result<()> {
+        if !(f[0].is_finite() && f[1].is_finite()) {
+            return Err(invalid_model("body_force", "must be finite"));
+        }
+        self.model.body_force = f;
+        Ok(())
+    }
+
+    /// Starts accumulating binned fields on an `nx` × `ny` grid every `every` steps.
+    pub fn enable_fields(&mut self, nx: usize, ny: usize, every: u64) -> Result<()> {
+        if nx == 0 || ny == 0 || every == 0 {
+            return Err(invalid_model("fields", "bins and interval must be >= 1"));
+        }
+        self.fields = Some(Fields::new(nx, ny, self.nk, every));
+        Ok(())
+    }
+
+    /// The binned field sums accumulated so far (None if not enabled).
+    pub fn fields(&self) -> Option<&Fields> {
+        self.fields.as_ref()
+    }
+
+    /// Clears the field sums.
+    pub fn reset_fields(&mut self) {
+        if let Some(f) = self.fields.as_mut() {
+            f.reset();
+        }
+    }
+
+    /// Instantaneous thermodynamic sums.
+    pub fn thermo(&self) -> Thermo {
+        let mut t = observe::thermo(&self.st, self.model.mass, self.model.inertia);
+        t.step = self.step;
+        t.virial_sum = self.virial;
+        t.wall_crossings = self.crossings;
+        t
+    }
+
+    /// Wall crossings (particles mirrored back) since this engine was built.
+    pub fn wall_crossings(&self) -> u64 {
+        self.crossings
+    }
+
+    /// Advances `n` steps.
+    pub fn run(&mut self, n: u64) -> Result<()> {
+        for _ in 0..n {
+            self.step_once()?;
+        }
+        Ok(())
+    }
+
+    fn step_once(&mut self) -> Result<()> {
+        let dt = self.model.dt;
+        let inv_m = 1.0 / self.model.mass;
+        let half_dt2_m = 0.5 * dt * dt * inv_m;
+        let (lx, ly, periodic_y) = (self.model.lx, self.model.ly, self.model.periodic_y);
+        let n = self.st.len();
+        let max_disp2 = self.max_disp2;
+        let step = self.step;
+        let walls = &self.walls;
+        let has_walls = !self.model.polylines.is_empty();
+        let st = &mut self.st;
+        let p = (
+            SyncPtr(st.x.as_mut_ptr()),
+            SyncPtr(st.y.as_mut_ptr()),
+            SyncPtr(st.vx.as_mut_ptr()),
+            SyncPtr(st.vy.as_mut_ptr()),
+            SyncPtr(st.spin.as_mut_ptr()),
+            SyncPtr(st.fx.as_mut_ptr()),
+            SyncPtr(st.fy.as_mut_ptr()),
+            SyncPtr(st.torque.as_mut_ptr()),
+        );
+        let ids = &st.id;
+        let results: Vec<(u64, Option<Error>)> = self.pool.install(|| {
+            (0..n.div_ceil(CHUNK))
+                .into_par_iter()
+                .map(|c| {
+                    let mut crossed = 0u64;
+                    for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                        // SAFETY: chunks are disjoint index ranges.
+                        unsafe {
+                            let (x, y, vx, vy) = (p.0.at(i), p.1.at(i), p.2.at(i), p.3.at(i));
+                            let (w, fx, fy, tq) = (p.4.at(i), p.5.at(i), p.6.at(i), p.7.at(i));
+                            let ddx = dt * *vx + half_dt2_m * *fx;
+                            let ddy = dt * *vy + half_dt2_m * *fy;
+                            let d2 = ddx * ddx + ddy * ddy;
+                            if d2.is_nan() || d2 > max_disp2 {
+                                let msg = if d2.is_finite() {
+                                    format!("moved {:.3} in one step (limit {:.3})", d2.sqrt(), max_disp2.sqrt())
+                                } else {
+                                    "position, velocity or force is not finite".to_string()
+                                };
+                                return (crossed, Some(Error::BlowUp { step: step + 1, id: ids[i], message: msg }));
+                            }
+                            let mut nx = *x + ddx;
+                            let mut ny = *y + ddy;
+                            if has_walls {
+                                let mut deepest: Option<(f64, f64, f64)> = None;
+                                walls.for_each_nearest(nx, ny, |near| {
+                                    if near.signed < 0.0 && deepest.is_none_or(|d| near.signed < d.0) {
+                                        deepest = Some((near.signed, near.wx, near.wy));
+                                    }
+                                });
+                                if let Some((_, wx, wy)) = deepest {
+                                    // mirror through the nearest wall point, bounce back
+                                    nx = 2.0 * wx - nx;
+                                    ny = 2.0 * wy - ny;
+                                    *vx = -*vx;
+                                    *vy = -*vy;
+                                    *w = -*w;
+                                    *fx = -*fx;
+                                    *fy = -*fy;
+                                    *tq = -*tq;
+                                    crossed += 1;
+                                    let mut still = false;
+                                    walls.for_each_nearest(nx, ny, |near| still |= near.signed < 0.0);
+                                    if still {
+                                        return (
+                                            crossed,
+                                            Some(Error::BlowUp {
+                                                step: step + 1,
+                                                id: ids[i],
+                                                message: format!("still inside a wall at ({nx}, {ny}) after mirroring"),
+                                            }),
+                                        );
+                                    }
+                                }
+                            }
+                            if nx >= lx {
+                                nx -= lx;
+                            } else if nx < 0.0 {
+                                nx += lx;
+                            }
+                            if periodic_y {
+                                if ny >= ly {
+                                    ny -= ly;
+                                } else if ny < 0.0 {
+                                    ny += ly;
+                                }
+                            } else if !(-1.0..=ly + 1.0).contains(&ny) || walls.is_solid(walls.cell_of(nx, ny)) {
+                                return (
+                                    crossed,
+                                    Some(Error::BlowUp {
+                                        step: step + 1,
+                                        id: ids[i],
+                                        message: format!("left the fluid region, now at ({nx}, {ny})"),
+                                    }),
+                                );
+                            }
+                            // guard the wrap against round-off to exactly lx
+                            if nx >= lx {
+                                nx = 0.0;
+                            }
+                            *x = nx;
+                            *y = ny;
+                        }
+                    }
+                    (crossed, None)
+                })
+                .collect()
+        });
+        for (c, err) in results {
+            self.crossings += c;
+            if let Some(e) = err {
+                return Err(e);
+            }
+        }
+        self.step += 1;
+        let lambda_dt = self.model.lambda * dt;
+        self.compute_forces(lambda_dt);
+        self.kick_and_scatter();
+        if self.step % self.model.sort_every == 0 {
+            let order = std::mem::take(&mut self.order);
+            self.st.permute(&order);
+            self.order = order;
+        }
+        if let Some(f) = self.fields.as_mut() {
+            if self.step % f.every == 0 {
+                f.accumulate(&self.st, lx, ly);
+            }
+        }
+        Ok(())
+    }
+
+    /// Bins particles, gathers the cell-ordered working copies with predicted velocities
+    /// (ṽ = v + λΔt F/m; `lambda_dt` = λΔt) and evaluates all forces into `work.f*`.
+    fn compute_forces(&mut self, lambda_dt: f64) {
+        let n = self.st.len();
+        let g = self.grid;
+        // counting sort by cell (serial, stable: the order depends on the state only)
+        let ncell = g.ncx * g.ncy;
+        self.cell_start.iter_mut().for_each(|c| *c = 0);
+        self.cell_of.resize(n, 0);
+        self.order.resize(n, 0);
+        for i in 0..n {
+            let c = g.cell(self.st.x[i], self.st.y[i]);
+            self.cell_of[i] = c as u32;
+            self.cell_start[c + 1] += 1;
+        }
+        for c in 0..ncell {
+            self.cell_start[c + 1] += self.cell_start[c];
+        }
+        {
+            let mut fill: Vec<u32> = self.cell_start[..ncell].to_vec();
+            for i in 0..n {
+                let c = self.cell_of[i] as usize;
+                self.order[fill[c] as usize] = i as u32;
+                fill[c] += 1;
+            }
+        }
+        // gather
+        self.work.resize(n);
+        let st = &self.st;
+        let order = &self.order;
+        let (km, ki) = (lambda_dt / self.model.mass, lambda_dt / self.model.inertia);
+        let spin_on = self.model.spin;
+        let w = &mut self.work;
+        let wp = (
+            SyncPtr(w.x.as_mut_ptr()),
+            SyncPtr(w.y.as_mut_ptr()),
+            SyncPtr(w.vx.as_mut_ptr()),
+            SyncPtr(w.vy.as_mut_ptr()),
+            SyncPtr(w.spin.as_mut_ptr()),
+            SyncPtr(w.id.as_mut_ptr()),
+            SyncPtr(w.kind.as_mut_ptr()),
+            SyncPtr(w.fx.as_mut_ptr()),
+            SyncPtr(w.fy.as_mut_ptr()),
+            SyncPtr(w.tq.as_mut_ptr()),
+        );
+        self.pool.install(|| {
+            (0..n.div_ceil(CHUNK)).into_par_iter().for_each(|c| {
+                for k in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                    let i = order[k] as usize;
+                    // SAFETY: chunks are disjoint ranges of k.
+                    unsafe {
+                        *wp.0.at(k) = st.x[i];
+                        *wp.1.at(k) = st.y[i];
+                        *wp.2.at(k) = st.vx[i] + km * st.fx[i];
+                        *wp.3.at(k) = st.vy[i] + km * st.fy[i];
+                        *wp.4.at(k) = if spin_on {
+                            st.spin[i] + ki * st.torque[i]
+                        } else {
+                            0.0
+                        };
+                        *wp.5.at(k) = st.id[i];
+                        *wp.6.at(k) = st.kind[i];
+                        *wp.7.at(k) = 0.0;
+                        *wp.8.at(k) = 0.0;
+                        *wp.9.at(k) = 0.0;
+                    }
+                }
+            })
+        });
+        // pair forces, two phases of strips
+        let r2_max = self
+            .params
+            .iter()
+            .map(|p| p.r_cut * p.r_cut)
+            .fold(0.0, f64::max);
+        let ctx = PairCtx {
+            grid: g,
+            lx: self.model.lx,
+            ly: self.model.ly,
+            periodic_y: self.model.periodic_y,
+            cell_start: &self.cell_start,
+            w: &self.work,
+            params: &self.params,
+            nk: self.nk,
+            r2_max,
+            seed: self.model.seed,
+            step: self.step,
+            noise: self.model.noise,
+        };
+        let out = Out {
+            fx: wp.7,
+            fy: wp.8,
+            tq: wp.9,
+        };
+        let strips = &self.strips;
+        let transverse = self.transverse;
+        let mut strip_virial = vec![0.0; strips.len()];
+        for phase in 0..2 {
+            let v: Vec<(usize, f64)> = self.pool.install(|| {
+                strips
+                    .par_iter()
+                    .enumerate()
+                    .filter(|(s, _)| s % 2 == phase)
+                    .map(|(s, &(c0, c1))| {
+                        let v = if transverse {
+                            ctx.strip::<true>(c0, c1, &out)
+                        } else {
+                            ctx.strip::<false>(c0, c1, &out)
+                        };
+                        (s, v)
+                    })
+                    .collect()
+            });
+            for (s, val) in v {
+                strip_virial[s] = val;
+            }
+        }
+        let mut virial: f64 = strip_virial.iter().sum();
+        // walls and body force, per particle
+        let walls = &self.walls;
+        let wall = self.wall;
+        let has_walls = !self.model.polylines.is_empty();
+        let bf = self.model.body_force;
+        let (seed, step, noise) = (self.model.seed, self.step, self.model.noise);
+        let work = &self.work;
+        let wall_virial: Vec<f64> = self.pool.install(|| {
+            (0..n.div_ceil(CHUNK))
+                .into_par_iter()
+                .map(|c| {
+                    let mut v = 0.0;
+                    for k in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                        let (mut fx, mut fy, mut tq) = (bf[0], bf[1], 0.0);
+                        if has_walls {
+                            let (px, py) = (work.x[k], work.y[k]);
+                            walls.for_each_nearest(px, py, |near| {
+                                let h = near.signed;
+                                if h > 0.0 && h < wall.r_cut {
+                                    let ctr = [
+                                        work.id[k],
+                                        near.polyline,
+                                        step as u32,
+                                        (step >> 32) as u32,
+                                    ];
+                                    let words =
+                                        rng::philox4x32_10(ctr, rng::key(seed, Stream::Wall));
+                                    let (xi1, xi2) = rng::unit_pair(noise, words);
+                                    let f = wall_force(
+                                        &wall,
+                                        px - near.wx,
+                                        py - near.wy,
+                                        h,
+                                        work.vx[k],
+                                        work.vy[k],
+                                        work.spin[k],
+                                        xi1,
+                                        xi2,
+                                    );
+                                    fx += f.fx;
+                                    fy += f.fy;
+                                    tq += f.torque;
+                                    v += f.virial;
+                                }
+                            });
+                        }
+                        // SAFETY: chunks are disjoint ranges of k; pair phases are finished.
+                        unsafe {
+                            *out.fx.at(k) += fx;
+                            *out.fy.at(k) += fy;
+                            *out.tq.at(k) += tq;
+                        }
+                    }
+                    v
+                })
+                .collect()
+        });
+        virial += wall_virial.iter().sum::<f64>();
+        self.virial = virial;
+    }
+
+    /// Second half-kick with the new forces, and stores them (master order).
+    fn kick_and_scatter(&mut self) {
+        let n = self.st.len();
+        let half_dt = 0.5 * self.model.dt;
+        let (inv_m, inv_i) = (1.0 / self.model.mass, 1.0 / self.model.inertia);
+        let spin_on = self.model.spin;
+        let st = &mut self.st;
+        let p = (
+            SyncPtr(st.vx.as_mut_ptr()),
+            SyncPtr(st.vy.as_mut_ptr()),
+            SyncPtr(st.spin.as_mut_ptr()),
+            SyncPtr(st.fx.as_mut_ptr()),
+            SyncPtr(st.fy.as_mut_ptr()),
+            SyncPtr(st.torque.as_mut_ptr()),
+        );
+        let order = &self.order;
+        let w = &self.work;
+        self.pool.install(|| {
+            (0..n.div_ceil(CHUNK)).into_par_iter().for_each(|c| {
+                for k in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                    let i = order[k] as usize;
+                    // SAFETY: order is a permutation, so each i is written by one k only.
+                    unsafe {
+                        *p.0.at(i) += half_dt * (*p.3.at(i) + w.fx[k]) * inv_m;
+                        *p.1.at(i) += half_dt * (*p.4.at(i) + w.fy[k]) * inv_m;
+                        *p.3.at(i) = w.fx[k];
+                        *p.4.at(i) = w.fy[k];
+                        if spin_on {
+                            *p.2.at(i) += half_dt * (*p.5.at(i) + w.tq[k]) * inv_i;
+                            *p.5.at(i) = w.tq[k];
+                        } else {
+                            *p.5.at(i) = 0.0;
+                        }
+                    }
+                }
+            })
+        });
+    }
+
+    fn scatter_forces_only(&mut self) {
+        for k in 0..self.st.len() {
+            let i = self.order[k] as usize;
+            self.st.fx[i] = self.work.fx[k];
+            self.st.fy[i] = self.work.fy[k];
+            self.st.torque[i] = if self.model.spin {
+                self.work.tq[k]
+            } else {
+                0.0
+            };
+        }
+    }
+
+    /// Forces and torques at the current positions and velocities (no predictor), with the noise
+    /// of the current step, through the cell list; master order. The state is not changed.
+    pub fn evaluate_forces(&mut self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        self.compute_forces(0.0);
+        let n = self.st.len();
+        let (mut fx, mut fy, mut tq) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+        for k in 0..n {
+            let i = self.order[k] as usize;
+            fx[i] = self.work.fx[k];
+            fy[i] = self.work.fy[k];
+            tq[i] = self.work.tq[k];
+        }
+        (fx, fy, tq)
+    }
+
+    /// The test oracle: the same pair forces by an O(N²) search over all pairs (minimum image),
+    /// plus walls and body force; master order.
+    pub fn evaluate_forces_bruteforce(&self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let st = &self.st;
+        let m = &self.model;
+        let n = st.len();
+        let (mut fx, mut fy, mut tq) = (
+            vec![m.body_force[0]; n],
+            vec![m.body_force[1]; n],
+            vec![0.0; n],
+        );
+        let spin = |i: usize| if m.spin { st.spin[i] } else { 0.0 };
+        for i in 0..n {
+            for j in i + 1..n {
+                let mut dx = st.x[i] - st.x[j];
+                let mut dy = st.y[i] - st.y[j];
+                dx -= m.lx * (dx / m.lx).round();
+                if m.periodic_y {
+                    dy -= m.ly * (dy / m.ly).round();
+                }
+                let p = &self.params[st.kind[i] as usize * self.nk + st.kind[j] as usize];
+                let r2 = dx * dx + dy * dy;
+                if r2 >= p.r_cut * p.r_cut || r2 == 0.0 {
+                    continue;
+                }
+                let (xi1, xi2) = rng::pair_noise(m.seed, m.noise, self.step, st.id[i], st.id[j]);
+                let f = fdpd_pair::<true>(
+                    p,
+                    dx,
+                    dy,
+                    r2.sqrt(),
+                    st.vx[i] - st.vx[j],
+                    st.vy[i] - st.vy[j],
+                    0.5 * (spin(i) + spin(j)),
+                    xi1,
+                    xi2,
+                    1.0,
+                );
+                fx[i] += f.fx;
+                fy[i] += f.fy;
+                fx[j] -= f.fx;
+                fy[j] -= f.fy;
+                tq[i] += f.torque;
+                tq[j] += f.torque;
+            }
+            self.walls.for_each_nearest(st.x[i], st.y[i], |near| {
+                let h = near.signed;
+                if h > 0.0 && h < self.wall.r_cut {
+                    let ctr = [
+                        st.id[i],
+                        near.polyline,
+                        self.step as u32,
+                        (self.step >> 32) as u32,
+                    ];
+                    let (xi1, xi2) = rng::unit_pair(
+                        m.noise,
+                        rng::philox4x32_10(ctr, rng::key(m.seed, Stream::Wall)),
+                    );
+                    let f = wall_force(
+                        &self.wall,
+                        st.x[i] - near.wx,
+                        st.y[i] - near.wy,
+                        h,
+                        st.vx[i],
+                        st.vy[i],
+                        spin(i),
+                        xi1,
+                        xi2,
+                    );
+                    fx[i] += f.fx;
+                    fy[i] += f.fy;
+                    tq[i] += f.torque;
+                }
+            });
+        }
+        (fx, fy, tq)
+    }
+
+    /// Signed distances of a point to every wall polyline (positive in the fluid).
+    pub fn wall_distances(&self, x: f64, y: f64) -> Vec<f64> {
+        self.walls.signed_distances(self.model.lx, x, y)
+    }
+}

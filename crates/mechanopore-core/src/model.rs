@@ -1,0 +1,263 @@
+//! The serialised model: inert data describing a system, deserialised strictly
+//! (`deny_unknown_fields`) from the plain dictionary the Python layer builds, and validated again
+//! here. Field names are the contract with `mechanopore.config.RunConfig.engine_model`.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{invalid_model, Result};
+use crate::rng::Noise;
+
+/// Interaction parameters of one pair of particle kinds (physics.md §2.2, §2.7).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PairModel {
+    pub kind_a: String,
+    pub kind_b: String,
+    /// Conservative amplitude a (force).
+    pub a: f64,
+    /// Central dissipation γ∥.
+    pub gamma_par: f64,
+    /// Transverse dissipation γ⊥ (0 with spin off: standard Groot–Warren DPD).
+    pub gamma_perp: f64,
+    /// Cutoff rc (length).
+    pub r_cut: f64,
+}
+
+/// How the paper's γ⊥_fw = α Γ² γ⊥ combines with the Γ² of the dissipative force (physics.md §4.3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LateralWeight {
+    /// [C] default: the weight counted once, transverse friction α Γ² γ⊥.
+    Single,
+    /// Literal reading: α Γ⁴ γ⊥ (needs α ≳ 8 for no-slip; unstable).
+    Double,
+}
+
+/// Imaginary-fluid-particle wall interaction (physics.md §4).
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct WallModel {
+    pub a: f64,
+    pub gamma_par: f64,
+    pub gamma_perp: f64,
+    /// Slip modification parameter α.
+    pub alpha: f64,
+    pub r_cut: f64,
+    pub lateral_weight: LateralWeight,
+}
+
+/// Which side of a polyline (relative to its direction of travel) holds the fluid.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum FluidSide {
+    Left,
+    Right,
+}
+
+/// One wall: a polyline of line segments.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct PolylineModel {
+    pub points: Vec<[f64; 2]>,
+    pub fluid_side: FluidSide,
+    pub closed: bool,
+}
+
+/// The whole system.
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
+#[serde(deny_unknown_fields)]
+pub struct Model {
+    /// Box length along x (periodic).
+    pub lx: f64,
+    /// Box height along y (bounded by walls unless `periodic_y`).
+    pub ly: f64,
+    pub periodic_y: bool,
+    pub kbt: f64,
+    pub dt: f64,
+    /// Modified velocity-Verlet predictor λ (physics.md §3).
+    pub lambda: f64,
+    pub mass: f64,
+    pub inertia: f64,
+    pub noise: Noise,
+    /// Integrate spins; false freezes ω = 0 (standard DPD when every γ⊥ = 0).
+    pub spin: bool,
+    pub seed: u32,
+    /// Body force f^E on every particle (force units).
+    pub body_force: [f64; 2],
+    /// Names of the particle kinds; a particle's kind is an index into this list.
+    pub kinds: Vec<String>,
+    /// One entry per unordered pair of kinds.
+    pub pairs: Vec<PairModel>,
+    pub wall: WallModel,
+    pub polylines: Vec<PolylineModel>,
+    /// Steps between reorderings of the particle arrays by cell (memory locality).
+    pub sort_every: u64,
+}
+
+fn finite_pos(field: &str, v: f64) -> Result<()> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(invalid_model(
+            field,
+            format!("must be a finite number > 0, got {v}"),
+        ))
+    }
+}
+
+fn finite_nonneg(field: &str, v: f64) -> Result<()> {
+    if v.is_finite() && v >= 0.0 {
+        Ok(())
+    } else {
+        Err(invalid_model(
+            field,
+            format!("must be a finite number >= 0, got {v}"),
+        ))
+    }
+}
+
+impl Model {
+    /// Parses the JSON form of the model (unknown keys are errors) and validates it.
+    pub fn from_json(text: &str) -> Result<Model> {
+        let model: Model =
+            serde_json::from_str(text).map_err(|e| invalid_model("model", e.to_string()))?;
+        model.validate()?;
+        Ok(model)
+    }
+
+    /// Index of a kind name.
+    pub fn kind_index(&self, name: &str) -> Option<usize> {
+        self.kinds.iter().position(|k| k == name)
+    }
+
+    /// The largest cutoff of any interaction: the cell edge of the neighbour grid.
+    pub fn max_cutoff(&self) -> f64 {
+        self.pairs
+            .iter()
+            .map(|p| p.r_cut)
+            .fold(self.wall.r_cut, f64::max)
+    }
+
+    /// Checks every value; the error names the field.
+    pub fn validate(&self) -> Result<()> {
+        finite_pos("lx", self.lx)?;
+        finite_pos("ly", self.ly)?;
+        finite_pos("kbt", self.kbt)?;
+        finite_pos("dt", self.dt)?;
+        finite_pos("mass", self.mass)?;
+        finite_pos("inertia", self.inertia)?;
+        if !(0.0..=1.0).contains(&self.lambda) {
+            return Err(invalid_model(
+                "lambda",
+                format!("must be in [0, 1], got {}", self.lambda),
+            ));
+        }
+        for (k, f) in self.body_force.iter().enumerate() {
+            if !f.is_finite() {
+                return Err(invalid_model(format!("body_force[{k}]"), "must be finite"));
+            }
+        }
+        if self.sort_every == 0 {
+            return Err(invalid_model("sort_every", "must be >= 1"));
+        }
+        if self.kinds.is_empty() {
+            return Err(invalid_model(
+                "kinds",
+                "at least one particle kind is needed",
+            ));
+        }
+        if self.kinds.len() > 255 {
+            return Err(invalid_model("kinds", "at most 255 kinds"));
+        }
+        let nk = self.kinds.len();
+        let mut seen = vec![false; nk * nk];
+        for (i, p) in self.pairs.iter().enumerate() {
+            let f = |name: &str| format!("pairs[{i}].{name}");
+            let a = self.kind_index(&p.kind_a).ok_or_else(|| {
+                invalid_model(f("kind_a"), format!("unknown kind '{}'", p.kind_a))
+            })?;
+            let b = self.kind_index(&p.kind_b).ok_or_else(|| {
+                invalid_model(f("kind_b"), format!("unknown kind '{}'", p.kind_b))
+            })?;
+            if seen[a * nk + b] {
+                return Err(invalid_model(
+                    f("kind_b"),
+                    format!("pair ({}, {}) is given twice", p.kind_a, p.kind_b),
+                ));
+            }
+            seen[a * nk + b] = true;
+            seen[b * nk + a] = true;
+            finite_nonneg(&f("a"), p.a)?;
+            finite_nonneg(&f("gamma_par"), p.gamma_par)?;
+            finite_nonneg(&f("gamma_perp"), p.gamma_perp)?;
+            finite_pos(&f("r_cut"), p.r_cut)?;
+        }
+        if let Some(missing) = seen.iter().position(|s| !s) {
+            return Err(invalid_model(
+                "pairs",
+                format!(
+                    "no parameters for the pair ({}, {})",
+                    self.kinds[missing / nk],
+                    self.kinds[missing % nk]
+                ),
+            ));
+        }
+        let w = &self.wall;
+        finite_nonneg("wall.a", w.a)?;
+        finite_nonneg("wall.gamma_par", w.gamma_par)?;
+        finite_nonneg("wall.gamma_perp", w.gamma_perp)?;
+        finite_nonneg("wall.alpha", w.alpha)?;
+        finite_pos("wall.r_cut", w.r_cut)?;
+        let cell = self.max_cutoff();
+        if self.lx < 3.0 * cell {
+            return Err(invalid_model(
+                "lx",
+                format!("must be at least 3 cutoffs ({})", 3.0 * cell),
+            ));
+        }
+        if self.periodic_y && self.ly < 3.0 * cell {
+            return Err(invalid_model(
+                "ly",
+                format!("must be at least 3 cutoffs ({})", 3.0 * cell),
+            ));
+        }
+        if self.periodic_y && !self.polylines.is_empty() {
+            return Err(invalid_model(
+                "polylines",
+                "a box periodic in y has no walls; give no polylines or set periodic_y = false",
+            ));
+        }
+        if !self.periodic_y && self.polylines.is_empty() {
+            return Err(invalid_model(
+                "polylines",
+                "a box bounded in y needs walls (at least one polyline)",
+            ));
+        }
+        for (i, pl) in self.polylines.iter().enumerate() {
+            if pl.points.len() < 2 {
+                return Err(invalid_model(
+                    format!("polylines[{i}].points"),
+                    "needs >= 2 points",
+                ));
+            }
+            for (k, p) in pl.points.iter().enumerate() {
+                if !(p[0].is_finite() && p[1].is_finite()) {
+                    return Err(invalid_model(
+                        format!("polylines[{i}].points[{k}]"),
+                        "must be finite",
+                    ));
+                }
+            }
+            for k in 0..pl.points.len() - 1 {
+                let (a, b) = (pl.points[k], pl.points[k + 1]);
+                if a == b {
+                    return Err(invalid_model(
+                        format!("polylines[{i}].points[{}]", k + 1),
+                        "repeats the previous point (zero-length segment)",
+                    ));
+                }
+            }
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,107 @@
+//! Particle state as structure-of-arrays. The arrays are kept in an order that the engine
+//! periodically re-sorts by cell for locality; `id` is the permanent identity of a particle
+//! (it keys the random streams) and `kind` indexes `Model::kinds`.
+
+use crate::error::{invalid_state, Result};
+
+/// Positions, velocities, spins and the forces and torques of the last evaluation.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct State {
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub vx: Vec<f64>,
+    pub vy: Vec<f64>,
+    pub spin: Vec<f64>,
+    pub fx: Vec<f64>,
+    pub fy: Vec<f64>,
+    pub torque: Vec<f64>,
+    pub id: Vec<u32>,
+    pub kind: Vec<u8>,
+}
+
+impl State {
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// Whether there are no particles.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+
+    /// Checks lengths, finiteness, unique ids and kind indices.
+    pub fn validate(&self, n_kinds: usize) -> Result<()> {
+        let n = self.x.len();
+        let lens = [
+            ("y", self.y.len()),
+            ("vx", self.vx.len()),
+            ("vy", self.vy.len()),
+            ("spin", self.spin.len()),
+            ("fx", self.fx.len()),
+            ("fy", self.fy.len()),
+            ("torque", self.torque.len()),
+            ("id", self.id.len()),
+            ("kind", self.kind.len()),
+        ];
+        for (name, len) in lens {
+            if len != n {
+                return Err(invalid_state(
+                    name,
+                    format!("has {len} entries, positions have {n}"),
+                ));
+            }
+        }
+        if n > u32::MAX as usize {
+            return Err(invalid_state("x", "too many particles"));
+        }
+        let arrays = [
+            ("x", &self.x),
+            ("y", &self.y),
+            ("vx", &self.vx),
+            ("vy", &self.vy),
+            ("spin", &self.spin),
+            ("fx", &self.fx),
+            ("fy", &self.fy),
+            ("torque", &self.torque),
+        ];
+        for (name, a) in arrays {
+            if let Some(k) = a.iter().position(|v| !v.is_finite()) {
+                return Err(invalid_state(name, format!("entry {k} is not finite")));
+            }
+        }
+        if let Some(k) = self.kind.iter().position(|&k| k as usize >= n_kinds) {
+            return Err(invalid_state(
+                "kind",
+                format!("entry {k} is not a known kind index"),
+            ));
+        }
+        let mut ids = self.id.clone();
+        ids.sort_unstable();
+        if let Some(w) = ids.windows(2).find(|w| w[0] == w[1]) {
+            return Err(invalid_state(
+                "id",
+                format!("identifier {} is used twice", w[0]),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Reorders every array by `order` (new position k holds old particle order[k]).
+    pub fn permute(&mut self, order: &[u32]) {
+        fn p<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
+            let new: Vec<T> = order.iter().map(|&i| v[i as usize]).collect();
+            *v = new;
+        }
+        p(&mut self.x, order);
+        p(&mut self.y, order);
+        p(&mut self.vx, order);
+        p(&mut self.vy, order);
+        p(&mut self.spin, order);
+        p(&mut self.fx, order);
+        p(&mut self.fy, order);
+        p(&mut self.torque, order);
+        p(&mut self.id, order);
+        p(&mut self.kind, order);
+    }
+}

@@ -1,0 +1,383 @@
+//! Wall geometry, apart from the wall interaction: polylines of line segments, the nearest point
+//! on each polyline, which side is fluid, and a per-cell list of the segments that can matter.
+//!
+//! Nearest point (physics.md §4.2): vector projection t = clamp((P−A)·(B−A)/|B−A|², 0, 1),
+//! W = A + t(B−A); this replaces the paper's slope formulas (its eq. 13 has a sign error) and
+//! handles vertical segments. One imaginary particle per polyline per particle, at the polyline's
+//! globally nearest point (decision 9 of physics.md §7). The sign of the distance uses the segment
+//! normal at interior feet and the pseudo-normal n_in + n_out at vertices, which is correct at
+//! both convex and re-entrant corners.
+
+use crate::model::{FluidSide, PolylineModel};
+
+/// A wall segment with its fluid-side unit normal and the pseudo-normals of its end points.
+#[derive(Debug, Clone, Copy)]
+pub struct Segment {
+    pub ax: f64,
+    pub ay: f64,
+    pub ex: f64,
+    pub ey: f64,
+    pub inv_len2: f64,
+    pub nx: f64,
+    pub ny: f64,
+    pub pn_a: [f64; 2],
+    pub pn_b: [f64; 2],
+    pub polyline: u32,
+}
+
+/// The nearest point of one polyline to a particle, in the particle's periodic frame.
+#[derive(Debug, Clone, Copy)]
+pub struct Nearest {
+    pub polyline: u32,
+    pub wx: f64,
+    pub wy: f64,
+    /// Distance, positive on the fluid side, negative inside the wall.
+    pub signed: f64,
+}
+
+/// A candidate segment for one cell: the segment and the x shift of its periodic image.
+#[derive(Debug, Clone, Copy)]
+struct Candidate {
+    segment: u32,
+    shift_x: f64,
+}
+
+/// All walls of a system, with per-cell candidate segments.
+#[derive(Debug, Clone)]
+pub struct Walls {
+    pub segments: Vec<Segment>,
+    pub n_polylines: usize,
+    cand_start: Vec<u32>,
+    cands: Vec<Candidate>,
+    /// True for a cell with no wall within reach whose centre is inside a wall.
+    solid: Vec<bool>,
+    ncx: usize,
+    ncy: usize,
+    csx: f64,
+    csy: f64,
+}
+
+fn unit_left_normal(dx: f64, dy: f64, side: FluidSide) -> [f64; 2] {
+    let l = (dx * dx + dy * dy).sqrt();
+    let (nx, ny) = (-dy / l, dx / l);
+    match side {
+        FluidSide::Left => [nx, ny],
+        FluidSide::Right => [-nx, -ny],
+    }
+}
+
+fn build_segments(polylines: &[PolylineModel]) -> Vec<Segment> {
+    let mut segs = Vec::new();
+    for (pi, pl) in polylines.iter().enumerate() {
+        let mut pts = pl.points.clone();
+        if pl.closed && pts.first() != pts.last() {
+            pts.push(pts[0]);
+        }
+        let n = pts.len() - 1;
+        let normals: Vec<[f64; 2]> = (0..n)
+            .map(|k| {
+                unit_left_normal(
+                    pts[k + 1][0] - pts[k][0],
+                    pts[k + 1][1] - pts[k][1],
+                    pl.fluid_side,
+                )
+            })
+            .collect();
+        for k in 0..n {
+            let (a, b) = (pts[k], pts[k + 1]);
+            let (ex, ey) = (b[0] - a[0], b[1] - a[1]);
+            let nk = normals[k];
+            let prev = if k > 0 {
+                Some(normals[k - 1])
+            } else if pl.closed {
+                Some(normals[n - 1])
+            } else {
+                None
+            };
+            let next = if k + 1 < n {
+                Some(normals[k + 1])
+            } else if pl.closed {
+                Some(normals[0])
+            } else {
+                None
+            };
+            let pn_a = prev.map_or(nk, |p| [p[0] + nk[0], p[1] + nk[1]]);
+            let pn_b = next.map_or(nk, |q| [q[0] + nk[0], q[1] + nk[1]]);
+            segs.push(Segment {
+                ax: a[0],
+                ay: a[1],
+                ex,
+                ey,
+                inv_len2: 1.0 / (ex * ex + ey * ey),
+                nx: nk[0],
+                ny: nk[1],
+                pn_a,
+                pn_b,
+                polyline: pi as u32,
+            });
+        }
+    }
+    segs
+}
+
+/// Foot of the perpendicular from (px, py) on segment `s` shifted by `shift_x`: (wx, wy, t, d²).
+#[inline(always)]
+fn foot(s: &Segment, shift_x: f64, px: f64, py: f64) -> (f64, f64, f64, f64) {
+    let ax = s.ax + shift_x;
+    let t = (((px - ax) * s.ex + (py - s.ay) * s.ey) * s.inv_len2).clamp(0.0, 1.0);
+    let wx = ax + t * s.ex;
+    let wy = s.ay + t * s.ey;
+    let d2 = (px - wx) * (px - wx) + (py - wy) * (py - wy);
+    (wx, wy, t, d2)
+}
+
+#[inline(always)]
+fn side_sign(s: &Segment, t: f64, px: f64, py: f64, wx: f64, wy: f64) -> f64 {
+    let n = if t <= 0.0 {
+        s.pn_a
+    } else if t >= 1.0 {
+        s.pn_b
+    } else {
+        [s.nx, s.ny]
+    };
+    if (px - wx) * n[0] + (py - wy) * n[1] < 0.0 {
+        -1.0
+    } else {
+        1.0
+    }
+}
+
+impl Walls {
+    /// Builds the walls and the candidate lists of a grid of `ncx` × `ncy` cells over the box;
+    /// a segment is a candidate of a cell when it comes within `reach` of the cell.
+    pub fn new(
+        polylines: &[PolylineModel],
+        lx: f64,
+        ly: f64,
+        ncx: usize,
+        ncy: usize,
+        reach: f64,
+    ) -> Walls {
+        let segments = build_segments(polylines);
+        let (csx, csy) = (lx / ncx as f64, ly / ncy as f64);
+        let half_diag = 0.5 * (csx * csx + csy * csy).sqrt();
+        let mut cand_start = Vec::with_capacity(ncx * ncy + 1);
+        let mut cands = Vec::new();
+        let mut solid = Vec::with_capacity(ncx * ncy);
+        cand_start.push(0);
+        for cx in 0..ncx {
+            for cy in 0..ncy {
+                let (px, py) = ((cx as f64 + 0.5) * csx, (cy as f64 + 0.5) * csy);
+                let before = cands.len();
+                for (k, s) in segments.iter().enumerate() {
+                    for shift_x in [0.0, -lx, lx] {
+                        let (_, _, _, d2) = foot(s, shift_x, px, py);
+                        if d2.sqrt() <= reach + half_diag {
+                            cands.push(Candidate {
+                                segment: k as u32,
+                                shift_x,
+                            });
+                        }
+                    }
+                }
+                // Group by polyline so the per-polyline minimum is one pass.
+                cands[before..].sort_by_key(|c| segments[c.segment as usize].polyline);
+                cand_start.push(cands.len() as u32);
+                let inside = if cands.len() == before && !segments.is_empty() {
+                    let w = Walls::nearest_brute(&segments, polylines.len(), lx, px, py);
+                    w.iter().any(|n| n.signed < 0.0)
+                } else {
+                    false
+                };
+                solid.push(inside);
+            }
+        }
+        Walls {
+            segments,
+            n_polylines: polylines.len(),
+            cand_start,
+            cands,
+            solid,
+            ncx,
+            ncy,
+            csx,
+            csy,
+        }
+    }
+
+    fn nearest_brute(segments: &[Segment], npl: usize, lx: f64, px: f64, py: f64) -> Vec<Nearest> {
+        let mut best: Vec<Option<(f64, Nearest)>> = vec![None; npl];
+        for s in segments {
+            for shift_x in [0.0, -lx, lx] {
+                let (wx, wy, t, d2) = foot(s, shift_x, px, py);
+                let slot = &mut best[s.polyline as usize];
+                if slot.is_none_or(|(b, _)| d2 < b) {
+                    let signed = side_sign(s, t, px, py, wx, wy) * d2.sqrt();
+                    *slot = Some((
+                        d2,
+                        Nearest {
+                            polyline: s.polyline,
+                            wx,
+                            wy,
+                            signed,
+                        },
+                    ));
+                }
+            }
+        }
+        best.into_iter().flatten().map(|(_, n)| n).collect()
+    }
+
+    /// The cell of a point of the box (clamped into the grid).
+    #[inline(always)]
+    pub fn cell_of(&self, x: f64, y: f64) -> usize {
+        let cx = ((x / self.csx) as isize).clamp(0, self.ncx as isize - 1) as usize;
+        let cy = ((y / self.csy) as isize).clamp(0, self.ncy as isize - 1) as usize;
+        cx * self.ncy + cy
+    }
+
+    /// Whether the cell has no wall within reach and lies inside a wall.
+    #[inline(always)]
+    pub fn is_solid(&self, cell: usize) -> bool {
+        self.solid[cell]
+    }
+
+    /// Whether the cell has any candidate segment.
+    #[inline(always)]
+    pub fn has_candidates(&self, cell: usize) -> bool {
+        self.cand_start[cell] != self.cand_start[cell + 1]
+    }
+
+    /// Calls `f` with the nearest point of every polyline that has a segment within reach of the
+    /// point's cell (the globally nearest point of that polyline whenever it is within reach).
+    #[inline(always)]
+    pub fn for_each_nearest(&self, px: f64, py: f64, mut f: impl FnMut(Nearest)) {
+        let cell = self.cell_of(px, py);
+        let (lo, hi) = (
+            self.cand_start[cell] as usize,
+            self.cand_start[cell + 1] as usize,
+        );
+        let mut k = lo;
+        while k < hi {
+            let pl = self.segments[self.cands[k].segment as usize].polyline;
+            let mut best_d2 = f64::INFINITY;
+            let mut best = (0.0, 0.0, 0.0, 0usize);
+            while k < hi {
+                let c = self.cands[k];
+                let s = &self.segments[c.segment as usize];
+                if s.polyline != pl {
+                    break;
+                }
+                let (wx, wy, t, d2) = foot(s, c.shift_x, px, py);
+                if d2 < best_d2 {
+                    best_d2 = d2;
+                    best = (wx, wy, t, c.segment as usize);
+                }
+                k += 1;
+            }
+            let (wx, wy, t, si) = best;
+            let signed = side_sign(&self.segments[si], t, px, py, wx, wy) * best_d2.sqrt();
+            f(Nearest {
+                polyline: pl,
+                wx,
+                wy,
+                signed,
+            });
+        }
+    }
+
+    /// Signed distance of a point to every polyline (exhaustive; for tests and setup).
+    pub fn signed_distances(&self, lx: f64, px: f64, py: f64) -> Vec<f64> {
+        Walls::nearest_brute(&self.segments, self.n_polylines, lx, px, py)
+            .iter()
+            .map(|n| n.signed)
+            .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn channel() -> Vec<PolylineModel> {
+        let d = 14.0;
+        let bottom = vec![
+            [0.0, 0.0],
+            [70.0, 0.0],
+            [140.0, d],
+            [160.0, d],
+            [230.0, 0.0],
+            [300.0, 0.0],
+        ];
+        let top: Vec<[f64; 2]> = bottom.iter().rev().map(|p| [p[0], 40.0 - p[1]]).collect();
+        vec![
+            PolylineModel {
+                points: bottom,
+                fluid_side: FluidSide::Left,
+                closed: false,
+            },
+            PolylineModel {
+                points: top,
+                fluid_side: FluidSide::Left,
+                closed: false,
+            },
+        ]
+    }
+
+    #[test]
+    fn signs_and_distances_in_constriction() {
+        let w = Walls::new(&channel(), 300.0, 40.0, 300, 40, 1.0);
+        // middle of the constriction: 6 from each wall
+        let d = w.signed_distances(300.0, 150.0, 20.0);
+        assert!((d[0] - 6.0).abs() < 1e-12 && (d[1] - 6.0).abs() < 1e-12);
+        // below the ridge: inside the bottom wall
+        let d = w.signed_distances(300.0, 150.0, 13.0);
+        assert!((d[0] + 1.0).abs() < 1e-12);
+        // valley kink at x = 70, a point just above the corner
+        let d = w.signed_distances(300.0, 70.0, 0.5);
+        assert!(d[0] > 0.0);
+        let d = w.signed_distances(300.0, 70.0, -0.2);
+        assert!(d[0] < 0.0);
+        // ridge kink at x = 140: a point up-left of the vertex is fluid, one below-right is solid
+        let d = w.signed_distances(300.0, 139.0, 15.0);
+        assert!(d[0] > 0.0);
+        let d = w.signed_distances(300.0, 141.0, 13.5);
+        assert!(d[0] < 0.0);
+    }
+
+    #[test]
+    fn candidates_agree_with_brute_force() {
+        let w = Walls::new(&channel(), 300.0, 40.0, 300, 40, 1.0);
+        let mut seed = 12345u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for _ in 0..20000 {
+            let (x, y) = (rnd() * 300.0, rnd() * 40.0);
+            let brute = w.signed_distances(300.0, x, y);
+            w.for_each_nearest(x, y, |n| {
+                if n.signed.abs() <= 1.0 {
+                    assert!((n.signed - brute[n.polyline as usize]).abs() < 1e-12);
+                }
+            });
+        }
+    }
+
+    #[test]
+    fn periodic_image_is_used() {
+        // a slanted wall crossing x = 0: a particle at x = 299.5 sees the image near x = 0
+        let pl = vec![PolylineModel {
+            points: vec![[0.0, 1.0], [10.0, 0.0], [290.0, 0.0], [300.0, 1.0]],
+            fluid_side: FluidSide::Left,
+            closed: false,
+        }];
+        let w = Walls::new(&pl, 300.0, 40.0, 300, 40, 1.0);
+        let mut got = None;
+        w.for_each_nearest(299.9, 1.5, |n| got = Some(n));
+        let n = got.unwrap();
+        assert!(n.signed > 0.0 && n.signed < 0.6);
+    }
+}

@@ -1,0 +1,113 @@
+//! Fixture factories for small systems.
+#![allow(dead_code)]
+
+use mechanopore_core::model::{
+    FluidSide, LateralWeight, Model, PairModel, PolylineModel, WallModel,
+};
+use mechanopore_core::rng::Noise;
+use mechanopore_core::{Engine, State};
+
+/// A small deterministic generator for test set-ups (not the engine's noise).
+pub struct Lcg(pub u64);
+impl Lcg {
+    pub fn uniform(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64
+    }
+    pub fn normal(&mut self) -> f64 {
+        let (u1, u2) = (self.uniform().max(1e-300), self.uniform());
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+}
+
+/// The paper's parameters on an lx × ly box; walls y = 0 and y = ly unless periodic.
+pub fn model(lx: f64, ly: f64, periodic: bool) -> Model {
+    let polylines = if periodic {
+        vec![]
+    } else {
+        vec![
+            PolylineModel {
+                points: vec![[0.0, 0.0], [lx, 0.0]],
+                fluid_side: FluidSide::Left,
+                closed: false,
+            },
+            PolylineModel {
+                points: vec![[lx, ly], [0.0, ly]],
+                fluid_side: FluidSide::Left,
+                closed: false,
+            },
+        ]
+    };
+    Model {
+        lx,
+        ly,
+        periodic_y: periodic,
+        kbt: 0.1,
+        dt: 0.005,
+        lambda: 0.5,
+        mass: 1.0,
+        inertia: 0.125,
+        noise: Noise::Uniform,
+        spin: true,
+        seed: 42,
+        body_force: [0.0, 0.0],
+        kinds: vec!["fluid".into()],
+        pairs: vec![PairModel {
+            kind_a: "fluid".into(),
+            kind_b: "fluid".into(),
+            a: 50.0,
+            gamma_par: 45.0,
+            gamma_perp: 45.0,
+            r_cut: 1.0,
+        }],
+        wall: WallModel {
+            a: 50.0,
+            gamma_par: 45.0,
+            gamma_perp: 45.0,
+            alpha: 1.0,
+            r_cut: 1.0,
+            lateral_weight: LateralWeight::Single,
+        },
+        polylines,
+        sort_every: 50,
+    }
+}
+
+/// Random fluid at density rho with thermal velocities and spins (zero total momentum).
+pub fn fluid(m: &Model, rho: f64, seed: u64) -> State {
+    let n = (rho * m.lx * m.ly).round() as usize;
+    let mut g = Lcg(seed);
+    let mut s = State::default();
+    let sv = (m.kbt / m.mass).sqrt();
+    let sw = (m.kbt / m.inertia).sqrt();
+    for i in 0..n {
+        s.x.push(g.uniform() * m.lx);
+        s.y.push(if m.periodic_y {
+            g.uniform() * m.ly
+        } else {
+            1e-6 + g.uniform() * (m.ly - 2e-6)
+        });
+        s.vx.push(sv * g.normal());
+        s.vy.push(sv * g.normal());
+        s.spin.push(sw * g.normal());
+        s.id.push(i as u32);
+        s.kind.push(0);
+    }
+    let (mx, my) = (
+        s.vx.iter().sum::<f64>() / n as f64,
+        s.vy.iter().sum::<f64>() / n as f64,
+    );
+    s.vx.iter_mut().for_each(|v| *v -= mx);
+    s.vy.iter_mut().for_each(|v| *v -= my);
+    s.fx = vec![0.0; n];
+    s.fy = vec![0.0; n];
+    s.torque = vec![0.0; n];
+    s
+}
+
+pub fn engine(m: Model, s: State, threads: usize) -> Engine {
+    Engine::new(m, s, 0, threads, true).expect("engine")
+}

@@ -1,0 +1,144 @@
+//! Physics invariants of the engine (physics.md §9: T-02, T-03, cell list = brute force,
+//! determinism on 1 and 2 threads, restart).
+
+mod common;
+use common::*;
+use mechanopore_core::{Engine, Error};
+
+fn max_rel_diff(a: &[f64], b: &[f64]) -> f64 {
+    let scale = b.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+        / scale
+}
+
+/// Cell list = brute force, in a periodic box and in a walled channel, after some steps (so the
+/// arrays are permuted and velocities are thermal).
+#[test]
+fn cell_list_equals_brute_force() {
+    for periodic in [true, false] {
+        let m = model(12.0, 9.0, periodic);
+        let s = fluid(&m, 3.0, 3);
+        let mut e = engine(m, s, 2);
+        e.run(120).unwrap();
+        let (fx, fy, tq) = e.evaluate_forces();
+        let (bx, by, bt) = e.evaluate_forces_bruteforce();
+        assert!(max_rel_diff(&fx, &bx) < 1e-12, "fx periodic={periodic}");
+        assert!(max_rel_diff(&fy, &by) < 1e-12, "fy periodic={periodic}");
+        assert!(max_rel_diff(&tq, &bt) < 1e-12, "torque periodic={periodic}");
+    }
+}
+
+/// T-02: total momentum is conserved to round-off in a periodic box without body force.
+#[test]
+fn momentum_conservation() {
+    let m = model(20.0, 20.0, true);
+    let s = fluid(&m, 3.0, 5);
+    let mut e = engine(m, s, 1);
+    let t0 = e.thermo();
+    let scale = (t0.n as f64 * 0.1f64).sqrt();
+    for _ in 0..20 {
+        e.run(500).unwrap();
+        let t = e.thermo();
+        assert!(
+            (t.px - t0.px).abs() < 1e-10 * scale,
+            "px drift {}",
+            t.px - t0.px
+        );
+        assert!(
+            (t.py - t0.py).abs() < 1e-10 * scale,
+            "py drift {}",
+            t.py - t0.py
+        );
+    }
+}
+
+/// T-03: orbital + spin angular momentum of an isolated cluster is conserved to round-off.
+#[test]
+fn angular_momentum_conservation() {
+    // a 5 × 5 cluster at the centre of a 100 × 100 box: it expands (a = 50 is strongly
+    // repulsive) but stays far from the periodic images over the 400 steps checked.
+    let m = model(100.0, 100.0, true);
+    let mut s = fluid(&model(20.0, 20.0, true), 3.0, 9);
+    s.x.iter_mut().for_each(|x| *x += 40.0);
+    s.y.iter_mut().for_each(|y| *y += 40.0);
+    let keep: Vec<usize> = (0..s.len())
+        .filter(|&i| (47.5..52.5).contains(&s.x[i]) && (47.5..52.5).contains(&s.y[i]))
+        .collect();
+    let pick = |v: &Vec<f64>| keep.iter().map(|&i| v[i]).collect::<Vec<f64>>();
+    let mut c = s.clone();
+    c.x = pick(&s.x);
+    c.y = pick(&s.y);
+    c.vx = pick(&s.vx);
+    c.vy = pick(&s.vy);
+    c.spin = pick(&s.spin);
+    c.fx = pick(&s.fx);
+    c.fy = pick(&s.fy);
+    c.torque = pick(&s.torque);
+    c.id = keep.iter().map(|&i| s.id[i]).collect();
+    c.kind = keep.iter().map(|&i| s.kind[i]).collect();
+    s = c;
+    let mut e = engine(m, s, 1);
+    let l0 = e.thermo().ang_mom;
+    for _ in 0..8 {
+        e.run(50).unwrap();
+        let l = e.thermo().ang_mom;
+        assert!(
+            (l - l0).abs() < 1e-9 * (1.0 + l0.abs()),
+            "L drift {}",
+            l - l0
+        );
+    }
+}
+
+/// Bitwise equality on 1 and 2 threads, with walls and body force.
+#[test]
+fn bitwise_equal_on_one_and_two_threads() {
+    let mut m = model(30.0, 10.0, false);
+    m.body_force = [0.1, 0.0];
+    let s = fluid(&m, 3.0, 11);
+    let mut a = engine(m.clone(), s.clone(), 1);
+    let mut b = engine(m, s, 2);
+    a.run(300).unwrap();
+    b.run(300).unwrap();
+    assert_eq!(a.snapshot(), b.snapshot());
+    assert_eq!(a.thermo(), b.thermo());
+}
+
+/// A run continued from a snapshot (state + forces + step) is bitwise the same.
+#[test]
+fn bitwise_restart() {
+    let mut m = model(30.0, 10.0, false);
+    m.body_force = [0.1, 0.0];
+    let s = fluid(&m, 3.0, 13);
+    let mut a = engine(m.clone(), s, 1);
+    a.run(137).unwrap();
+    let snap = a.snapshot();
+    let mut b = Engine::new(m, snap, a.step(), 2, false).unwrap();
+    a.run(263).unwrap();
+    b.run(263).unwrap();
+    assert_eq!(a.snapshot(), b.snapshot());
+}
+
+/// A particle placed inside a wall is refused with its id; NaN stops with the step and id.
+#[test]
+fn errors_name_the_particle() {
+    let m = model(12.0, 9.0, false);
+    let mut s = fluid(&m, 1.0, 1);
+    s.y[3] = 9.5;
+    match Engine::new(m.clone(), s, 0, 1, true) {
+        Err(Error::InvalidState { message, .. }) => {
+            assert!(message.contains("particle 3"), "{message}")
+        }
+        other => panic!("expected InvalidState, got {:?}", other.err()),
+    }
+    let mut s = fluid(&m, 1.0, 1);
+    s.vx[5] = 1e6;
+    let mut e = Engine::new(m, s, 0, 1, false).unwrap_or_else(|_| panic!());
+    match e.run(3) {
+        Err(Error::BlowUp { step, id, .. }) => assert_eq!((step, id), (1, 5)),
+        other => panic!("expected BlowUp, got {other:?}"),
+    }
+}

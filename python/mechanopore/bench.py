@@ -1,0 +1,155 @@
+"""Benchmarks: the engine beside LAMMPS on the same 2D DPD fluid, as a ratio.
+
+System (the LAMMPS deck in ``shared/bench/lammps``): 300 × 40 rc, ρ = 3 (N = 36 000), a = 50,
+γ = 45, kBT = 0.1, Δt = 0.005, periodic in x and y. Cases:
+
+- ``dpd``: standard DPD mode (γ⊥ = 0, spins off) — the same model as LAMMPS ``pair_style dpd``;
+- ``fdpd``: full FDPD (γ⊥ = 45, spins), periodic;
+- ``fdpd-walls``: full FDPD in the paper's straight channel (walls y = 0, 40), f = 0.06.
+
+Each case is timed after a soft start and 200 warm-up steps; LAMMPS runs in the same invocation so
+the ratio is taken on the same machine state. Timings are noisy (±5–10 %): compare ratios.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import subprocess
+import time
+from pathlib import Path
+from typing import Any
+
+from mechanopore import _core
+from mechanopore.config import parse_config
+from mechanopore.simulation import initial_state
+
+
+def _config(case: str, lx: float, ly: float) -> Any:
+    channel = {
+        "kind": "straight" if case == "fdpd-walls" else "periodic",
+        "length": lx,
+        "height": ly,
+    }
+    data: dict[str, Any] = {"channel": channel, "flow": {"body_force": 0.0}}
+    if case == "dpd":
+        data["fluid"] = {"gamma_perp": 0.0}
+        data["integrator"] = {"spin": False}
+    if case == "fdpd-walls":
+        data["flow"] = {"body_force": 0.06}
+    return parse_config(data)
+
+
+def _rss_bytes() -> int:
+    with open("/proc/self/status") as fh:
+        for line in fh:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1]) * 1024
+    return 0
+
+
+def time_engine(
+    case: str, threads: int, steps: int, lx: float = 300.0, ly: float = 40.0
+) -> dict[str, Any]:
+    """ns per particle-step of one case."""
+    cfg = _config(case, lx, ly)
+    st = initial_state(cfg, seed=1)
+    model = cfg.engine_model(1)
+    model["dt"] = cfg.integrator.dt * 0.1
+    rss0 = _rss_bytes()
+    e = _core.Engine(
+        json.dumps(model),
+        st["x"],
+        st["y"],
+        st["vx"],
+        st["vy"],
+        st["spin"],
+        st["id"],
+        st["kind"],
+        threads=threads,
+    )
+    e.run(300)
+    e.set_dt(cfg.integrator.dt)
+    e.run(200)
+    rss = _rss_bytes() - rss0
+    t0 = time.perf_counter()
+    e.run(steps)
+    secs = time.perf_counter() - t0
+    n = e.n
+    th = e.thermo()
+    return {
+        "case": case,
+        "threads": threads,
+        "N": n,
+        "steps": steps,
+        "seconds": secs,
+        "ns_per_particle_step": secs * 1e9 / (n * steps),
+        "kin_x": th["kin_x"],
+        "bytes_per_particle": rss / n,
+    }
+
+
+def lammps_runner() -> Path | None:
+    """The shared LAMMPS runner: $MECHANOPORE_LAMMPS_RUNNER or ../shared/bench/lammps/run.sh
+    beside the repository."""
+    env = os.environ.get("MECHANOPORE_LAMMPS_RUNNER")
+    if env:
+        return Path(env)
+    root = Path(__file__).resolve().parents[2]
+    cand = root.parent / "shared" / "bench" / "lammps" / "run.sh"
+    return cand if cand.exists() else None
+
+
+def time_lammps(threads: int, steps: int) -> dict[str, Any] | None:
+    runner = lammps_runner()
+    if runner is None:
+        return None
+    proc = subprocess.run(
+        ["bash", str(runner), "-s", "dpd", "-t", str(threads), "-n", str(steps)],
+        capture_output=True,
+        text=True,
+    )
+    line = [ln for ln in proc.stdout.splitlines() if ln.startswith("lammps ")]
+    if proc.returncode != 0 or not line:
+        return {"error": (proc.stderr or proc.stdout)[-500:]}
+    kv = dict(re.findall(r"(\w+)=([^\s]+)", line[-1]))
+    return {
+        "threads": threads,
+        "ns_per_particle_step": float(kv["ns_per_particle_step"]),
+        "T_avg": float(kv.get("T_avg", "nan")),
+    }
+
+
+def run_bench(threads: list[int], steps: int, lammps: bool, sizes: bool, console: Any) -> int:
+    """Prints a table of ns per particle-step and ratios to LAMMPS; returns an exit code."""
+    rows = []
+    for t in threads:
+        ref = time_lammps(t, steps) if lammps else None
+        if ref is not None and "error" in ref:
+            console.print(f"LAMMPS failed: {ref['error']}")
+            ref = None
+        for case in ("dpd", "fdpd", "fdpd-walls"):
+            r = time_engine(case, t, steps)
+            if ref:
+                r["lammps_ns"] = ref["ns_per_particle_step"]
+                r["speedup_vs_lammps_dpd"] = ref["ns_per_particle_step"] / r["ns_per_particle_step"]
+            rows.append(r)
+            console.print(
+                f"mechanopore case={case} threads={t} N={r['N']} "
+                f"ns_per_particle_step={r['ns_per_particle_step']:.1f}"
+                + (
+                    f" lammps_dpd_ns={r['lammps_ns']:.1f} speedup={r['speedup_vs_lammps_dpd']:.2f}x"
+                    if ref
+                    else ""
+                )
+            )
+    if sizes:
+        for lx, ly in ((100.0, 33.0), (1000.0, 33.0), (2500.0, 133.0)):
+            r = time_engine("fdpd-walls", threads[0], max(20, steps // (lx * ly / 3300)), lx, ly)
+            console.print(
+                f"scaling N={r['N']} threads={threads[0]} "
+                f"ns_per_particle_step={r['ns_per_particle_step']:.1f} "
+                f"bytes_per_particle={r['bytes_per_particle']:.0f}"
+            )
+    return 0

@@ -1,0 +1,128 @@
+"""Command line: ``mechanopore run``, ``mechanopore check``, ``mechanopore bench``.
+
+Errors in the input are printed as one clear message (no traceback) and exit with status 2; a run
+that fails (blow-up) exits with status 1 and keeps its last good checkpoint.
+"""
+
+from __future__ import annotations
+
+import secrets
+import sys
+from pathlib import Path
+
+import typer
+from rich.console import Console
+
+app = typer.Typer(
+    add_completion=False,
+    no_args_is_help=True,
+    help="mechanopore: 2D finite-size DPD of capsules in microfluidic constrictions.",
+)
+err = Console(stderr=True)
+out = Console()
+
+
+def _load(config: Path):
+    from mechanopore.config import ConfigError, load_config
+
+    try:
+        return load_config(config)
+    except ConfigError as exc:
+        err.print(f"[bold red]error in configuration[/]\n{exc}", highlight=False)
+        raise typer.Exit(2) from None
+
+
+@app.command()
+def run(
+    config: Path = typer.Argument(..., help="Run configuration (TOML)."),
+    out_dir: Path = typer.Option(..., "--out", help="Run folder for the outputs."),
+    steps: int | None = typer.Option(None, "--steps", min=0, help="Override run.steps."),
+    threads: int | None = typer.Option(None, "--threads", min=1, help="Engine threads."),
+    seed: int | None = typer.Option(None, "--seed", min=0, max=2**32 - 1, help="Run seed."),
+    fresh: bool = typer.Option(False, "--fresh", help="Ignore a checkpoint in the folder."),
+    progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress bar."),
+) -> None:
+    """Run one simulation; resumes from OUT/checkpoint.npz when present (unless --fresh)."""
+    from mechanopore.config import ConfigError
+    from mechanopore.simulation import Simulation, SimulationError
+
+    cfg = _load(config)
+    cfg = cfg.with_overrides(steps=steps, threads=threads)
+    resuming = (out_dir / "checkpoint.npz").exists() and not fresh
+    if seed is None and cfg.run.seed is None and not resuming:
+        seed = secrets.randbelow(2**32)
+        out.print(f"no seed given: using seed {seed} (recorded in {out_dir / 'config.toml'})")
+    try:
+        sim = Simulation(
+            cfg, out_dir, seed=seed, threads=threads, progress=progress, resume=not fresh
+        )
+        if sim.resumed:
+            out.print(f"resuming from step {sim.step} of {cfg.run.steps}")
+        summary = sim.run()
+    except ConfigError as exc:
+        err.print(f"[bold red]error in configuration[/]\n{exc}", highlight=False)
+        raise typer.Exit(2) from None
+    except SimulationError as exc:
+        err.print(f"[bold red]run failed[/]: {exc}", highlight=False)
+        raise typer.Exit(1) from None
+    for w in summary["warnings"]:
+        err.print(f"[bold yellow]WARNING[/] {w}", highlight=False)
+    a = summary["averages_second_half"]
+    out.print(
+        f"{summary['status']}: {summary['steps_done']} steps, N = {summary['n_particles']}, "
+        f"{summary['wall_time_s']:.1f} s"
+        + (
+            f", {summary['ns_per_particle_step']:.0f} ns per particle-step"
+            if summary["ns_per_particle_step"]
+            else ""
+        )
+    )
+    if a:
+        out.print(
+            f"second-half means: m<vx^2> = {a['kin_x']:.4f}, m<vy^2> = {a['kin_y']:.4f}, "
+            f"I<w^2> = {a['kin_rot']:.4f}, p = {a['pressure']:.2f}"
+        )
+    out.print(
+        f"outputs in {out_dir}: config.toml thermo.csv fields.npz trajectory.gsd "
+        "checkpoint.npz summary.json"
+    )
+    if summary["status"] == "interrupted":
+        out.print("interrupted: run the same command again to resume")
+        raise typer.Exit(130)
+
+
+@app.command()
+def check(config: Path = typer.Argument(..., help="Run configuration (TOML).")) -> None:
+    """Validate a configuration and print the resolved values."""
+    import tomli_w
+
+    cfg = _load(config)
+    out.print(tomli_w.dumps(cfg.model_dump(by_alias=True, exclude_none=True)), highlight=False)
+    out.print("[green]configuration is valid[/]")
+
+
+@app.command()
+def bench(
+    threads: str = typer.Option("1,2", "--threads", help="Comma-separated thread counts."),
+    steps: int = typer.Option(1000, "--steps", min=10, help="Timed steps per case."),
+    lammps: bool = typer.Option(True, "--lammps/--no-lammps", help="Also time LAMMPS."),
+    sizes: bool = typer.Option(False, "--sizes", help="Also N = 1e4, 1e5, 1e6 (FDPD + walls)."),
+) -> None:
+    """Time the engine (ns per particle-step) beside LAMMPS on the same 2D DPD fluid."""
+    from mechanopore.bench import run_bench
+
+    code = run_bench([int(t) for t in threads.split(",")], steps, lammps, sizes, out)
+    raise typer.Exit(code)
+
+
+def main() -> None:
+    """Console entry point."""
+    try:
+        app()
+    except KeyboardInterrupt:  # a second Ctrl-C during a chunk
+        err.print("interrupted")
+        sys.exit(130)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,639 @@
+"""Run configuration: pydantic models, TOML load/dump, and the engine's model dict.
+
+Every section is optional and defaults to the paper's values (Rajkamal & Vedantam 2021; see
+``docs/physics.md`` §1.1 and the ambiguity register §7 for the [C] choices). Units are DPD units:
+length rc, mass m, energy such that ``kbt = 0.1``.
+
+A config file looks like::
+
+    [system]              # kbt, density, mass, inertia
+    [fluid]               # fluid–fluid FDPD pair: a, gamma_par, gamma_perp, r_cut
+    [wall]                # IFP wall (physics.md §4): alpha, a, gamma_par, gamma_perp, r_cut,
+                          #   lateral_weight
+    [channel]             # kind = "straight" | "constriction" | "polylines" | "periodic"
+    [[channel.walls]]     # only for kind = "polylines": points, fluid_side, closed
+    [integrator]          # dt, lambda, noise, spin
+    [flow]                # body_force, body_force_y
+    [run]                 # steps, seed, threads, output cadences, soft start, sort_every
+
+Validation is strict: unknown keys are rejected, numbers must be numbers (TOML integers are
+accepted for floats; floats are not accepted for integers), NaN and infinities are rejected, and
+cross-field checks (channel geometry) run before anything is built. Every problem is reported in
+one :class:`ConfigError`, one line each, as ``<dotted.field.path>: <message>``.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import typing
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+import tomli_w
+import tomllib
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+    model_validator,
+)
+
+from mechanopore import geometry
+
+__all__ = [
+    "ChannelConfig",
+    "ConfigError",
+    "FlowConfig",
+    "FluidConfig",
+    "IntegratorConfig",
+    "RunConfig",
+    "RunSettings",
+    "SystemConfig",
+    "WallConfig",
+    "WallPolylineConfig",
+    "dump_config",
+    "load_config",
+    "parse_config",
+]
+
+SEED_LIMIT = 2**32
+#: Largest accepted time step; the paper uses 0.005 (physics.md §1.1).
+DT_MAX = 0.05
+#: Smallest accepted moment of inertia (physics.md §2.6).
+INERTIA_MIN = 0.01
+
+
+class ConfigError(Exception):
+    """A configuration could not be read or is invalid.
+
+    ``str(error)`` lists every problem, one per line, as ``<dotted.field.path>: <message>``
+    (for file-level problems the path is the file name).
+
+    Attributes:
+        problems: the ``(path, message)`` pairs.
+        source: the file that was read, if any.
+    """
+
+    def __init__(self, problems: list[tuple[str, str]], source: str | os.PathLike | None = None):
+        self.problems = list(problems)
+        self.source = None if source is None else str(source)
+        super().__init__("\n".join(f"{path}: {msg}" for path, msg in self.problems))
+
+    def __str__(self) -> str:
+        return "\n".join(f"{path}: {msg}" for path, msg in self.problems)
+
+    def __reduce__(self) -> tuple[Any, ...]:  # picklable (e.g. across process pools)
+        return (type(self), (self.problems, self.source))
+
+
+class _Section(BaseModel):
+    """Base of every config model: unknown keys rejected, strict scalar types, finite floats."""
+
+    model_config = ConfigDict(
+        extra="forbid",
+        strict=True,
+        allow_inf_nan=False,
+        validate_by_name=True,
+        validate_by_alias=True,
+    )
+
+
+def _as_list(value: Any) -> Any:
+    """Accept tuples and numpy arrays where a TOML array (a list) is expected."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, tuple):
+        return list(value)
+    return value
+
+
+# --------------------------------------------------------------------------------------------
+# Sections
+# --------------------------------------------------------------------------------------------
+
+
+class SystemConfig(_Section):
+    """``[system]``: thermodynamic state and particle properties (physics.md §1.1, §2.6).
+
+    ``inertia`` is the moment of inertia of every particle (m rc²). The default 0.125 is a 2D
+    disc of radius rc/2. The bulk spin relaxation rate is about 3.53/I (physics.md §8.4); below
+    about 0.02 at dt = 0.005 the spin integration becomes unstable, so values below 0.01 are
+    rejected.
+    """
+
+    model_config = _Section.model_config
+
+    kbt: float = Field(0.1, gt=0, description="Temperature kBT (energy unit; paper 0.1).")
+    density: float = Field(3.0, gt=0, description="Fluid number density per area (rc^-2).")
+    mass: float = Field(
+        1.0,
+        gt=0,
+        description="[C] particle mass m; the paper says all masses are equal but gives no value.",
+    )
+    inertia: float = Field(
+        0.125,
+        ge=INERTIA_MIN,
+        description=(
+            "[C] moment of inertia I = m R^2/2 with R = rc/2 (2D disc); paper gives none; "
+            "< 0.02 is unstable at dt = 0.005."
+        ),
+    )
+
+
+class FluidConfig(_Section):
+    """``[fluid]``: the fluid–fluid FDPD pair (physics.md §2.2, §2.7).
+
+    Weight Γ = 1 − r/r_cut; conservative amplitude ``a``; dissipative coefficients ``gamma_par``
+    (along the line of centres) and ``gamma_perp`` (transverse); random amplitudes follow from
+    σ² = 2 kBT γ.
+    """
+
+    model_config = _Section.model_config
+
+    a: float = Field(50.0, ge=0, description="Conservative amplitude (paper 50).")
+    gamma_par: float = Field(45.0, ge=0, description="Central dissipative coefficient (45).")
+    gamma_perp: float = Field(45.0, ge=0, description="Transverse dissipative coefficient (45).")
+    r_cut: float = Field(1.0, gt=0, description="Cutoff radius rc (length unit, 1).")
+
+
+class WallConfig(_Section):
+    """``[wall]``: the imaginary-fluid-particle (IFP) wall (physics.md §4.3).
+
+    Each particle within ``r_cut`` of a wall polyline interacts with one imaginary particle at rest
+    at its nearest wall point. Lateral friction γ⊥_fw = α Γ² γ⊥ with ``lateral_weight = "single"``
+    (the paper's γ⊥_fw applied once; α = 1 gives no-slip); ``"double"`` is the literal reading with
+    weight Γ⁴, kept for comparison (it needs an unstable α ≳ 8 for no-slip).
+    """
+
+    model_config = _Section.model_config
+
+    alpha: float = Field(
+        1.0,
+        ge=0,
+        description="[C] slip parameter alpha; paper gives no value; 1.0 gives no-slip (§4.6).",
+    )
+    a: float = Field(
+        50.0,
+        ge=0,
+        description=(
+            "[C] wall conservative amplitude; not given, 50 as for all pairs (crossing rare)."
+        ),
+    )
+    gamma_par: float = Field(45.0, ge=0, description="Wall central dissipative coefficient (45).")
+    gamma_perp: float = Field(
+        45.0, ge=0, description="Wall transverse coefficient gamma_perp before alpha (45)."
+    )
+    r_cut: float = Field(1.0, gt=0, description="Wall interaction range (1).")
+    lateral_weight: Literal["single", "double"] = Field(
+        "single",
+        description=(
+            "[C] weight of the wall lateral friction: 'single' = alpha Gamma^2 gamma_perp once "
+            "(no-slip at alpha = 1); 'double' = literal Gamma^4."
+        ),
+    )
+
+
+class WallPolylineConfig(_Section):
+    """One ``[[channel.walls]]`` entry: a wall polyline (see :mod:`mechanopore.geometry`).
+
+    The fluid lies on ``fluid_side`` of the direction of travel; ``closed = true`` joins the last
+    point back to the first (do not repeat the first point).
+    """
+
+    model_config = _Section.model_config
+
+    points: list[list[float]] = Field(
+        ..., min_length=2, description="Vertices [[x, y], ...] inside the box (rc)."
+    )
+    fluid_side: Literal["left", "right"] = Field(
+        ..., description="Side of the direction of travel on which the fluid lies."
+    )
+    closed: bool = Field(False, description="Whether the last point joins back to the first.")
+
+    @field_validator("points", mode="before")
+    @classmethod
+    def _points_as_lists(cls, value: Any) -> Any:
+        value = _as_list(value)
+        if isinstance(value, list):
+            return [_as_list(p) for p in value]
+        return value
+
+    @field_validator("points")
+    @classmethod
+    def _points_are_pairs(cls, value: list[list[float]]) -> list[list[float]]:
+        bad = [k for k, p in enumerate(value) if len(p) != 2]
+        if bad:
+            raise ValueError(
+                f"every point must be [x, y]; point(s) {', '.join(map(str, bad[:5]))} "
+                f"have {len(value[bad[0]])} coordinate(s)"
+            )
+        return value
+
+
+ChannelKind = Literal["straight", "constriction", "polylines", "periodic"]
+
+
+class ChannelConfig(_Section):
+    """``[channel]``: the box and its walls (physics.md §1.2).
+
+    The box is ``[0, length] x [0, height]``, periodic in x. Kinds:
+
+    * ``"straight"``: flat walls at y = 0 and y = height;
+    * ``"constriction"``: converging–diverging walls; regions inlet / converging / constriction /
+      diverging / outlet along x (their lengths must sum to ``length``), symmetric about
+      y = height/2, gap ``constriction_width`` in the constriction;
+    * ``"polylines"``: arbitrary walls in ``walls`` (at least one);
+    * ``"periodic"``: no walls, periodic in y too (bulk tests).
+
+    The constriction fields are kept (and written back) for every kind but only used by
+    ``"constriction"``.
+    """
+
+    model_config = _Section.model_config
+
+    kind: ChannelKind = Field("straight", description="Channel geometry kind.")
+    length: float = Field(300.0, gt=0, description="Box length Lx = x period (rc).")
+    height: float = Field(40.0, gt=0, description="Box height Ly (rc).")
+    inlet_length: float = Field(70.0, ge=0, description="Constriction: flat inlet length.")
+    converging_length: float = Field(70.0, ge=0, description="Constriction: converging length.")
+    constriction_length: float = Field(20.0, ge=0, description="Constriction: narrow part length.")
+    diverging_length: float = Field(70.0, ge=0, description="Constriction: diverging length.")
+    outlet_length: float = Field(70.0, ge=0, description="Constriction: flat outlet length.")
+    constriction_width: float = Field(
+        12.0,
+        gt=0,
+        validate_default=True,
+        description="Constriction: gap W between the walls (paper 12; also 8, 16).",
+    )
+    walls: list[WallPolylineConfig] = Field(
+        default_factory=list,
+        validate_default=True,
+        description="Wall polylines for kind = 'polylines'.",
+    )
+
+    @field_validator("walls", mode="before")
+    @classmethod
+    def _walls_as_list(cls, value: Any) -> Any:
+        return _as_list(value)
+
+    @field_validator("constriction_width")
+    @classmethod
+    def _width_below_height(cls, value: float, info: ValidationInfo) -> float:
+        height = info.data.get("height")
+        if info.data.get("kind") == "constriction" and height is not None and value >= height:
+            raise ValueError(
+                f"must satisfy 0 < constriction_width < height = {height:g} (got {value:g})"
+            )
+        return value
+
+    @field_validator("walls")
+    @classmethod
+    def _walls_consistent(
+        cls, value: list[WallPolylineConfig], info: ValidationInfo
+    ) -> list[WallPolylineConfig]:
+        kind = info.data.get("kind")
+        if kind is None:
+            return value
+        if kind != "polylines":
+            if value:
+                raise ValueError(f"walls are only used with kind = 'polylines' (kind is {kind!r})")
+            return value
+        if not value:
+            raise ValueError(
+                "kind = 'polylines' needs at least one wall: add [[channel.walls]] with "
+                "points = [[x, y], ...] and fluid_side = 'left' or 'right'"
+            )
+        length, height = info.data.get("length"), info.data.get("height")
+        if length is None or height is None:
+            return value
+        polylines = [
+            geometry.Polyline(np.asarray(w.points, dtype=np.float64), w.fluid_side, w.closed)
+            for w in value
+        ]
+        geometry.validate_polylines(polylines, length, height)
+        return value
+
+    @model_validator(mode="after")
+    def _lengths_sum(self) -> ChannelConfig:
+        if self.kind == "constriction":
+            parts = (
+                self.inlet_length,
+                self.converging_length,
+                self.constriction_length,
+                self.diverging_length,
+                self.outlet_length,
+            )
+            total = sum(parts)
+            if abs(total - self.length) > 1e-9 * max(1.0, abs(self.length)):
+                raise ValueError(
+                    "for kind = 'constriction' the region lengths must sum to length: "
+                    "inlet_length + converging_length + constriction_length + diverging_length "
+                    f"+ outlet_length = {' + '.join(f'{p:g}' for p in parts)} = {total:g}, "
+                    f"but length = {self.length:g}"
+                )
+        return self
+
+
+class IntegratorConfig(_Section):
+    """``[integrator]``: modified velocity-Verlet (Groot & Warren 1997; physics.md §3).
+
+    ``lambda`` (TOML key; ``lambda_`` in Python) is the predictor parameter of MVV. ``spin = false``
+    freezes all spins at zero (standard DPD).
+    """
+
+    model_config = _Section.model_config
+
+    dt: float = Field(0.005, gt=0, le=DT_MAX, description="Time step (paper 0.005; <= 0.05).")
+    lambda_: float = Field(
+        0.5,
+        ge=0,
+        le=1,
+        alias="lambda",
+        description="[C] MVV predictor lambda; 0.5 keeps kBT exact, 0.65 cools by 3-6 % here (§3).",
+    )
+    noise: Literal["uniform", "gaussian"] = Field(
+        "uniform",
+        description=(
+            "[C] distribution of the unit-variance random numbers; both give the same FDT "
+            "(uniform is cheaper)."
+        ),
+    )
+    spin: bool = Field(True, description="Integrate particle spins (False = standard DPD).")
+
+
+class FlowConfig(_Section):
+    """``[flow]``: body force per particle driving the flow (physics.md §1.1; paper f = 0.06)."""
+
+    model_config = _Section.model_config
+
+    body_force: float = Field(0.06, description="Body force per particle along +x.")
+    body_force_y: float = Field(0.0, description="Body force per particle along +y.")
+
+
+class RunSettings(_Section):
+    """``[run]``: length, seed, threads and output cadences (all in steps unless stated).
+
+    ``seed = None`` means the caller must supply one (the CLI may pick and record it).
+    ``trajectory_every = 0`` writes no trajectory. During the first ``soft_start_steps`` steps
+    the time step is ``soft_start_dt_factor * dt``.
+    """
+
+    model_config = _Section.model_config
+
+    steps: int = Field(20000, ge=0, description="Number of steps to run.")
+    seed: int | None = Field(
+        None, ge=0, lt=SEED_LIMIT, description="Random seed, 0 <= seed < 2**32."
+    )
+    threads: int = Field(1, ge=1, description="Worker threads of this simulation.")
+    thermo_every: int = Field(100, ge=1, description="Thermodynamic log interval.")
+    trajectory_every: int = Field(1000, ge=0, description="Trajectory frame interval (0 = none).")
+    checkpoint_every: int = Field(10000, ge=1, description="Checkpoint interval.")
+    fields_every: int = Field(10, ge=1, description="Field-binning (profiles) sampling interval.")
+    field_bin: float = Field(1.0, gt=0, description="Field bin edge (rc).")
+    soft_start_steps: int = Field(2000, ge=0, description="Steps run with the reduced time step.")
+    soft_start_dt_factor: float = Field(
+        0.1, gt=0, le=1, description="Time-step factor during the soft start (0 < f <= 1)."
+    )
+    sort_every: int = Field(50, ge=1, description="Particle re-sorting interval (cache locality).")
+
+
+class RunConfig(_Section):
+    """A complete run: every section optional, defaults are the paper's values."""
+
+    model_config = _Section.model_config
+
+    system: SystemConfig = Field(default_factory=SystemConfig)
+    fluid: FluidConfig = Field(default_factory=FluidConfig)
+    wall: WallConfig = Field(default_factory=WallConfig)
+    channel: ChannelConfig = Field(default_factory=ChannelConfig)
+    integrator: IntegratorConfig = Field(default_factory=IntegratorConfig)
+    flow: FlowConfig = Field(default_factory=FlowConfig)
+    run: RunSettings = Field(default_factory=RunSettings)
+
+    def with_overrides(
+        self, steps: int | None = None, seed: int | None = None, threads: int | None = None
+    ) -> RunConfig:
+        """A validated copy with ``run.steps``, ``run.seed`` and/or ``run.threads`` replaced.
+
+        ``None`` keeps the current value. Raises :class:`ConfigError` for invalid values.
+        """
+        data = self.model_dump(by_alias=True)
+        for key, value in (("steps", steps), ("seed", seed), ("threads", threads)):
+            if value is not None:
+                data["run"][key] = value
+        return parse_config(data)
+
+    def engine_model(self, seed: int) -> dict[str, Any]:
+        """The plain dict the Rust engine deserialises (it rejects unknown keys).
+
+        Shape (floats as Python floats)::
+
+            {"lx", "ly", "periodic_y", "kbt", "dt", "lambda", "mass", "inertia", "noise",
+             "spin", "seed", "body_force": [fx, fy], "kinds": ["fluid"],
+             "pairs": [{"kind_a", "kind_b", "a", "gamma_par", "gamma_perp", "r_cut"}],
+             "wall": {"a", "gamma_par", "gamma_perp", "alpha", "r_cut", "lateral_weight"},
+             "polylines": [{"points", "fluid_side", "closed"}, ...], "sort_every"}
+
+        Args:
+            seed: the seed to run with (``run.seed`` is not used here), 0 <= seed < 2**32.
+        """
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+            raise TypeError(f"seed must be an integer, got {type(seed).__name__}")
+        seed = int(seed)
+        if not 0 <= seed < SEED_LIMIT:
+            raise ValueError(f"seed must satisfy 0 <= seed < 2**32, got {seed}")
+        ch, fl, wl = self.channel, self.fluid, self.wall
+        return {
+            "lx": float(ch.length),
+            "ly": float(ch.height),
+            "periodic_y": ch.kind == "periodic",
+            "kbt": float(self.system.kbt),
+            "dt": float(self.integrator.dt),
+            "lambda": float(self.integrator.lambda_),
+            "mass": float(self.system.mass),
+            "inertia": float(self.system.inertia),
+            "noise": str(self.integrator.noise),
+            "spin": bool(self.integrator.spin),
+            "seed": seed,
+            "body_force": [float(self.flow.body_force), float(self.flow.body_force_y)],
+            "kinds": ["fluid"],
+            "pairs": [
+                {
+                    "kind_a": "fluid",
+                    "kind_b": "fluid",
+                    "a": float(fl.a),
+                    "gamma_par": float(fl.gamma_par),
+                    "gamma_perp": float(fl.gamma_perp),
+                    "r_cut": float(fl.r_cut),
+                }
+            ],
+            "wall": {
+                "a": float(wl.a),
+                "gamma_par": float(wl.gamma_par),
+                "gamma_perp": float(wl.gamma_perp),
+                "alpha": float(wl.alpha),
+                "r_cut": float(wl.r_cut),
+                "lateral_weight": str(wl.lateral_weight),
+            },
+            "polylines": [pl.to_dict() for pl in geometry.wall_polylines(ch)],
+            "sort_every": int(self.run.sort_every),
+        }
+
+
+# --------------------------------------------------------------------------------------------
+# Error messages
+# --------------------------------------------------------------------------------------------
+
+
+def _model_in(annotation: Any) -> type[BaseModel] | None:
+    """The pydantic model inside an annotation such as ``X``, ``list[X]`` or ``X | None``."""
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    for arg in typing.get_args(annotation):
+        found = _model_in(arg)
+        if found is not None:
+            return found
+    return None
+
+
+def _model_at(loc: tuple[Any, ...]) -> type[BaseModel] | None:
+    """The model that holds the keys at ``loc`` (list indices skipped)."""
+    model: type[BaseModel] | None = RunConfig
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        if model is None:
+            return None
+        field = None
+        for name, info in model.model_fields.items():
+            if part in (name, info.alias):
+                field = info
+                break
+        if field is None:
+            return None
+        model = _model_in(field.annotation)
+    return model
+
+
+def _allowed_keys(model: type[BaseModel]) -> list[str]:
+    return [info.alias or name for name, info in model.model_fields.items()]
+
+
+def _short_repr(value: Any, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _problems_from(exc: ValidationError) -> list[tuple[str, str]]:
+    problems: list[tuple[str, str]] = []
+    for err in exc.errors(include_url=False):
+        loc = tuple(err["loc"])
+        path = ".".join(str(part) for part in loc) or "(top level)"
+        kind = err["type"]
+        if kind == "extra_forbidden":
+            parent = _model_at(loc[:-1])
+            allowed = ", ".join(_allowed_keys(parent)) if parent is not None else "?"
+            if len(loc) == 1:
+                msg = f"unknown section; allowed sections are: {allowed}"
+            else:
+                msg = f"unknown key; allowed keys are: {allowed}"
+        elif kind == "missing":
+            msg = "missing required key"
+        elif kind in ("model_type", "dict_type", "model_attributes_type"):
+            got = _short_repr(err["input"])
+            msg = f"must be a table (a [section] or {{key = value, ...}}), got {got}"
+        elif kind == "too_short":
+            ctx = err.get("ctx", {})
+            msg = (
+                f"must have at least {ctx.get('min_length')} items, "
+                f"got {ctx.get('actual_length')}: {_short_repr(err['input'])}"
+            )
+        elif kind == "value_error":
+            msg = str(err["msg"]).removeprefix("Value error, ")
+        else:
+            msg = str(err["msg"])
+            if msg.startswith("Input should be "):
+                msg = "must be " + msg.removeprefix("Input should be ")
+            msg = f"{msg} (got {_short_repr(err['input'])})"
+        problems.append((path, msg))
+    return problems
+
+
+# --------------------------------------------------------------------------------------------
+# Load / dump
+# --------------------------------------------------------------------------------------------
+
+
+def parse_config(data: Mapping[str, Any], source: str | os.PathLike | None = None) -> RunConfig:
+    """Validate a plain dict (as read from TOML) into a :class:`RunConfig`.
+
+    Raises:
+        ConfigError: listing every problem, one per line, ``<dotted.path>: <message>``.
+    """
+    try:
+        return RunConfig.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(_problems_from(exc), source=source) from None
+
+
+def load_config(path: str | os.PathLike) -> RunConfig:
+    """Read and validate a TOML config file.
+
+    Raises:
+        ConfigError: the file is missing or unreadable, is not valid TOML (the message names the
+            file and the line), or fails validation.
+    """
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise ConfigError([(str(path), "file not found")], source=path) from None
+    except OSError as exc:
+        raise ConfigError(
+            [(str(path), f"cannot read the file: {exc.strerror or exc}")], source=path
+        ) from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            [(str(path), f"not UTF-8 text (byte {exc.start})")], source=path
+        ) from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError([(str(path), f"invalid TOML: {exc}")], source=path) from None
+    return parse_config(data, source=path)
+
+
+def dump_config(cfg: RunConfig, path: str | os.PathLike) -> Path:
+    """Write the fully resolved config as TOML, atomically; returns the path.
+
+    Keys use their TOML names (``lambda``), ``None`` values (an unset seed) are omitted, so
+    ``load_config(dump_config(cfg, path)) == cfg``. The file is written to a temporary file in
+    the same folder and moved into place with ``os.replace``.
+    """
+    path = Path(path)
+    data = cfg.model_dump(mode="json", by_alias=True, exclude_none=True)
+    payload = tomli_w.dumps(data).encode("utf-8")
+    folder = path.parent if str(path.parent) else Path(".")
+    fd, tmp_name = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(payload)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp_name, 0o644)  # mkstemp creates 0600; a config is not a secret
+        os.replace(tmp_name, path)
+    except BaseException:
+        try:
+            os.unlink(tmp_name)
+        except FileNotFoundError:
+            pass
+        raise
+    return path

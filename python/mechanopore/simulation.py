@@ -1,0 +1,491 @@
+"""`Simulation`: builds the engine from a validated config, runs it in chunks with the GIL
+released, and drives the outputs of a run folder.
+
+Run folder (every file written atomically, see `mechanopore.io.atomic`):
+
+- ``config.toml``   the resolved configuration, seed included — rerunning it reproduces the run;
+- ``thermo.csv``    step, time, m⟨v_x²⟩, m⟨v_y²⟩, I⟨ω²⟩, virial pressure, momentum, wall crossings;
+- ``trajectory.gsd`` frames every ``run.trajectory_every`` steps (2D HOOMD convention);
+- ``fields.npz``    binned density, velocity, temperature and spin fields (raw sums and means);
+- ``checkpoint.npz`` state + forces + step: a resumed run is bitwise identical to an uninterrupted
+  one (the noise is a pure function of seed, step and particle ids, so no generator state);
+- ``summary.json``  status, config, seed, versions, git commit, timings, averages, warnings.
+
+Protocol of a fresh run: fill the fluid region uniformly at the density (``geometry.fill_fluid``),
+Maxwell velocities and spins at kBT with zero total momentum, then ``run.soft_start_steps`` steps at
+Δt·``soft_start_dt_factor`` (random starts overlap), then ``run.steps`` production steps at Δt with
+the body force on. Steps in files count production steps from 0.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import signal
+import threading
+import time
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mechanopore import _core, geometry
+from mechanopore.analysis.fields import field_means
+from mechanopore.config import ConfigError, RunConfig, dump_config, load_config
+from mechanopore.io.atomic import atomic_savez, atomic_write_text, write_json
+from mechanopore.io.provenance import provenance
+from mechanopore.io.trajectory import TrajectoryWriter, truncate_after
+
+THERMO_COLUMNS = (
+    "step",
+    "time",
+    "kin_x",
+    "kin_y",
+    "kin_rot",
+    "pressure",
+    "px",
+    "py",
+    "wall_crossings",
+)
+#: Wall crossings per particle-step above which a run warns loudly (physics.md §4.5).
+CROSSING_RATE_LIMIT = 1e-6
+#: Longest chunk between two returns to Python, in particle-steps (keeps Ctrl-C responsive).
+CHUNK_PARTICLE_STEPS = 4_000_000
+
+
+class SimulationError(RuntimeError):
+    """A run failed (blow-up, inconsistent resume); the message says where and why."""
+
+
+def initial_state(cfg: RunConfig, seed: int) -> dict[str, np.ndarray]:
+    """Fluid filled uniformly at ``system.density`` with thermal velocities and spins."""
+    rng = np.random.default_rng([seed, 0x5E7])
+    pos = geometry.fill_fluid(cfg.channel, cfg.system.density, rng)
+    n = len(pos)
+    sv = np.sqrt(cfg.system.kbt / cfg.system.mass)
+    vel = rng.normal(0.0, sv, size=(n, 2))
+    vel -= vel.mean(axis=0)
+    if cfg.integrator.spin:
+        spin = rng.normal(0.0, np.sqrt(cfg.system.kbt / cfg.system.inertia), size=n)
+    else:
+        spin = np.zeros(n)
+    x = np.mod(pos[:, 0], cfg.channel.length)
+    return {
+        "x": np.ascontiguousarray(x),
+        "y": np.ascontiguousarray(pos[:, 1]),
+        "vx": np.ascontiguousarray(vel[:, 0]),
+        "vy": np.ascontiguousarray(vel[:, 1]),
+        "spin": spin,
+        "id": np.arange(n, dtype=np.uint32),
+        "kind": np.zeros(n, dtype=np.uint8),
+    }
+
+
+def _engine_error(exc: Exception) -> SimulationError:
+    return SimulationError(str(exc.args[0]) if exc.args else str(exc))
+
+
+@contextmanager
+def _sigint_flag():
+    """Turns Ctrl-C into a flag checked between chunks (main thread only)."""
+    flag = threading.Event()
+    if threading.current_thread() is not threading.main_thread():
+        yield flag
+        return
+
+    def handler(signum, frame):  # noqa: ARG001
+        if flag.is_set():
+            raise KeyboardInterrupt
+        flag.set()
+
+    old = signal.signal(signal.SIGINT, handler)
+    try:
+        yield flag
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+class Simulation:
+    """One run of the FDPD engine with its outputs.
+
+    Args:
+        config: the validated configuration (``load_config``).
+        out_dir: the run folder; created if missing.
+        seed: the run seed (0 ≤ seed < 2³²); required unless ``config.run.seed`` is set or the
+            folder holds a checkpoint to resume. A missing seed is an error: pick one and record it.
+        threads: engine threads (default ``config.run.threads``).
+        progress: show a rich progress bar with ETA.
+        resume: continue from ``out_dir/checkpoint.npz`` when present.
+    """
+
+    def __init__(
+        self,
+        config: RunConfig,
+        out_dir: str | Path,
+        *,
+        seed: int | None = None,
+        threads: int | None = None,
+        progress: bool = True,
+        resume: bool = True,
+    ):
+        self.out = Path(out_dir)
+        self.out.mkdir(parents=True, exist_ok=True)
+        seed = seed if seed is not None else config.run.seed
+        self.progress = progress
+        self.warnings: list[str] = []
+        ckpt = self.out / "checkpoint.npz"
+        self.resumed = bool(resume and ckpt.exists())
+        if self.resumed:
+            saved = load_config(self.out / "config.toml")
+            if seed is not None and seed != saved.run.seed:
+                raise SimulationError(
+                    f"{self.out} holds a run with seed {saved.run.seed}, not {seed}; "
+                    "use another folder or --fresh"
+                )
+            self._check_same_run(config, saved)
+            config = saved.with_overrides(
+                steps=config.run.steps, threads=threads or config.run.threads
+            )
+            seed = saved.run.seed
+        if seed is None:
+            raise ConfigError([("run.seed", "a seed is required (0 <= seed < 2**32)")])
+        self.cfg = config.with_overrides(seed=seed, threads=threads)
+        self.seed = int(seed)
+        self.area = geometry.fluid_area(self.cfg.channel)
+        self.kinds = ["fluid"]
+        self.thermo_rows: list[list[float]] = []
+        self.fields_offset: np.ndarray | None = None
+        self.fields_samples_offset = 0
+        self.crossings_offset = 0
+        self.soft_start_crossings = 0
+        self.step = 0
+        self.wall_time = 0.0
+        if self.resumed:
+            self._restore(ckpt)
+        else:
+            self._fresh()
+
+    # ----------------------------------------------------------------------------- set-up
+    @staticmethod
+    def _check_same_run(new: RunConfig, saved: RunConfig) -> None:
+        a = new.model_dump()
+        b = saved.model_dump()
+        diffs = []
+        for section in a:
+            for key in a[section]:
+                if section == "run" and key in ("steps", "threads", "seed"):
+                    continue
+                if a[section][key] != b[section][key]:
+                    diffs.append(f"{section}.{key}")
+        if diffs:
+            raise SimulationError(
+                "the folder holds a checkpoint of a different configuration (differs in "
+                + ", ".join(diffs)
+                + "); use another folder or --fresh"
+            )
+
+    def _model_json(self, dt: float | None = None, body_force: float | None = None) -> str:
+        m = self.cfg.engine_model(self.seed)
+        if dt is not None:
+            m["dt"] = dt
+        if body_force is not None:
+            m["body_force"] = [body_force, 0.0]
+        return json.dumps(m)
+
+    def _make_engine(
+        self, state: dict[str, np.ndarray], step: int, forces: bool, **model_kw: Any
+    ) -> Any:
+        kw = {}
+        if forces:
+            kw = {"fx": state["fx"], "fy": state["fy"], "torque": state["torque"]}
+        try:
+            return _core.Engine(
+                self._model_json(**model_kw),
+                state["x"],
+                state["y"],
+                state["vx"],
+                state["vy"],
+                state["spin"],
+                state["id"],
+                state["kind"],
+                step=step,
+                threads=self.cfg.run.threads,
+                **kw,
+            )
+        except (_core.ModelError, _core.StateError) as exc:
+            raise _engine_error(exc) from exc
+
+    def _fields_grid(self) -> tuple[int, int]:
+        ch = self.cfg.channel
+        nx = max(1, round(ch.length / self.cfg.run.field_bin))
+        ny = max(1, round(ch.height / self.cfg.run.field_bin))
+        return nx, ny
+
+    def _fresh(self) -> None:
+        for name in ("thermo.csv", "trajectory.gsd", "fields.npz", "summary.json"):
+            (self.out / name).unlink(missing_ok=True)
+        dump_config(self.cfg, self.out / "config.toml")
+        state = initial_state(self.cfg, self.seed)
+        r = self.cfg.run
+        self.engine = self._make_engine(
+            state, 0, False, dt=self.cfg.integrator.dt * r.soft_start_dt_factor, body_force=0.0
+        )
+        if r.soft_start_steps:
+            try:
+                self.engine.run(r.soft_start_steps)
+            except _core.BlowUpError as exc:
+                raise SimulationError(f"soft start failed: {exc.args[0]}") from exc
+        try:
+            self.engine.set_dt(self.cfg.integrator.dt)
+            self.engine.set_body_force(self.cfg.flow.body_force, self.cfg.flow.body_force_y)
+        except _core.ModelError as exc:
+            raise _engine_error(exc) from exc
+        self.step_offset = self.engine.step
+        # crossings while the random start relaxes are reported apart from the production rate
+        self.soft_start_crossings = int(self.engine.thermo()["wall_crossings"])
+        self.crossings_offset = -self.soft_start_crossings
+        self.engine.enable_fields(*self._fields_grid(), r.fields_every)
+        self._record_thermo()
+        self._traj = self._open_trajectory("w")
+        if self._traj is not None:
+            self._traj.append(self.engine.snapshot(), 0)
+        self._checkpoint()
+
+    def _restore(self, ckpt: Path) -> None:
+        with np.load(ckpt) as z:
+            state = {
+                k: z[k] for k in ("x", "y", "vx", "vy", "spin", "fx", "fy", "torque", "id", "kind")
+            }
+            engine_step = int(z["engine_step"])
+            self.step = int(z["step"])
+            self.step_offset = engine_step - self.step
+            self.thermo_rows = [list(map(float, row)) for row in z["thermo"]]
+            self.crossings_offset = int(z["crossings"])
+            self.soft_start_crossings = int(z["soft_start_crossings"])
+            self.fields_offset = z["field_sums"]
+            self.fields_samples_offset = int(z["field_samples"])
+            self.wall_time = float(z["wall_time"])
+        self.engine = self._make_engine(state, engine_step, True)
+        self.engine.enable_fields(*self._fields_grid(), self.cfg.run.fields_every)
+        if self.cfg.run.trajectory_every:
+            truncate_after(self.out / "trajectory.gsd", self.step)
+        self._traj = self._open_trajectory("a")
+
+    def _open_trajectory(self, mode: str) -> TrajectoryWriter | None:
+        if not self.cfg.run.trajectory_every:
+            return None
+        path = self.out / "trajectory.gsd"
+        if mode == "a" and not path.exists():
+            mode = "w"
+        s = self.cfg.system
+        return TrajectoryWriter(
+            path,
+            self.cfg.channel.length,
+            self.cfg.channel.height,
+            self.kinds,
+            s.mass,
+            s.inertia,
+            mode=mode,
+        )
+
+    # ----------------------------------------------------------------------------- outputs
+    def _crossings(self) -> int:
+        return self.crossings_offset + int(self.engine.thermo()["wall_crossings"])
+
+    def _record_thermo(self) -> None:
+        t = self.engine.thermo()
+        p = (t["kinetic_sum"] + t["virial_sum"]) / (2.0 * self.area)
+        self.thermo_rows.append(
+            [
+                self.step,
+                self.step * self.cfg.integrator.dt,
+                t["kin_x"],
+                t["kin_y"],
+                t["kin_rot"],
+                p,
+                t["px"],
+                t["py"],
+                self._crossings(),
+            ]
+        )
+
+    def _field_sums(self) -> tuple[np.ndarray, int]:
+        f = self.engine.fields()
+        sums = np.asarray(f["sums"]).reshape(f["n_kinds"], 7, f["nx"], f["ny"])
+        samples = int(f["samples"])
+        if self.fields_offset is not None:
+            sums = sums + self.fields_offset
+            samples += self.fields_samples_offset
+        return sums, samples
+
+    def _write_tables(self) -> None:
+        buf = io.StringIO()
+        buf.write(",".join(THERMO_COLUMNS) + "\n")
+        for row in self.thermo_rows:
+            buf.write(
+                ",".join(f"{int(v)}" if k in (0, 8) else repr(float(v)) for k, v in enumerate(row))
+                + "\n"
+            )
+        atomic_write_text(self.out / "thermo.csv", buf.getvalue())
+        sums, samples = self._field_sums()
+        s, ch = self.cfg.system, self.cfg.channel
+        means = field_means(sums, samples, ch.length, ch.height, s.mass, s.inertia)
+        atomic_savez(self.out / "fields.npz", sums=sums, samples=samples, kinds=self.kinds, **means)
+
+    def _checkpoint(self) -> None:
+        snap = self.engine.snapshot()
+        sums, samples = self._field_sums()
+        self._write_tables()
+        atomic_savez(
+            self.out / "checkpoint.npz",
+            **{
+                k: snap[k]
+                for k in ("x", "y", "vx", "vy", "spin", "fx", "fy", "torque", "id", "kind")
+            },
+            engine_step=self.engine.step,
+            step=self.step,
+            seed=self.seed,
+            thermo=np.array(self.thermo_rows, dtype=np.float64).reshape(-1, len(THERMO_COLUMNS)),
+            crossings=self._crossings(),
+            soft_start_crossings=self.soft_start_crossings,
+            field_sums=sums,
+            field_samples=samples,
+            wall_time=self.wall_time,
+        )
+
+    def _summary(self, status: str, error: str | None = None) -> dict[str, Any]:
+        rows = np.array(self.thermo_rows, dtype=np.float64).reshape(-1, len(THERMO_COLUMNS))
+        half = rows[len(rows) // 2 :] if len(rows) else rows
+        averages = (
+            {c: float(half[:, k].mean()) for k, c in enumerate(THERMO_COLUMNS) if k in (2, 3, 4, 5)}
+            if len(half)
+            else {}
+        )
+        n = int(self.engine.n)
+        crossings = self._crossings()
+        rate = crossings / max(n * max(self.step, 1), 1)
+        done = self.step
+        summary = {
+            "status": status,
+            "error": error,
+            "seed": self.seed,
+            "steps_done": done,
+            "steps_requested": self.cfg.run.steps,
+            "time_done": done * self.cfg.integrator.dt,
+            "n_particles": n,
+            "fluid_area": self.area,
+            "threads": self.cfg.run.threads,
+            "wall_time_s": self.wall_time,
+            "ns_per_particle_step": (self.wall_time * 1e9 / (n * done)) if done else None,
+            "averages_second_half": averages,
+            "wall_crossings": crossings,
+            "soft_start_wall_crossings": self.soft_start_crossings,
+            "wall_crossings_per_particle_step": rate,
+            "warnings": self.warnings,
+            "resumed": self.resumed,
+            "config": self.cfg.model_dump(by_alias=True),
+            "provenance": provenance(),
+        }
+        write_json(self.out / "summary.json", summary)
+        return summary
+
+    # ----------------------------------------------------------------------------- running
+    def _next_stop(self) -> int:
+        r = self.cfg.run
+        stops = [
+            r.steps,
+            (self.step // r.thermo_every + 1) * r.thermo_every,
+            (self.step // r.checkpoint_every + 1) * r.checkpoint_every,
+        ]
+        if r.trajectory_every:
+            stops.append((self.step // r.trajectory_every + 1) * r.trajectory_every)
+        chunk = max(1, CHUNK_PARTICLE_STEPS // max(int(self.engine.n), 1))
+        stops.append(self.step + chunk)
+        return min(stops)
+
+    def run(self) -> dict[str, Any]:
+        """Runs to ``run.steps`` production steps (Ctrl-C stops cleanly with a checkpoint) and
+        returns the summary (also written to ``summary.json``)."""
+        r = self.cfg.run
+        bar = _Progress(self.progress, r.steps, self.step, int(self.engine.n))
+        status = "complete"
+        try:
+            with _sigint_flag() as interrupted, bar:
+                while self.step < r.steps:
+                    if interrupted.is_set():
+                        status = "interrupted"
+                        break
+                    target = self._next_stop()
+                    t0 = time.perf_counter()
+                    try:
+                        self.engine.run(target - self.step)
+                    except _core.BlowUpError as exc:
+                        self.wall_time += time.perf_counter() - t0
+                        msg = str(exc.args[0])
+                        self._summary("failed", msg)
+                        raise SimulationError(
+                            f"{msg}; the last good checkpoint is kept in {self.out}"
+                        ) from exc
+                    self.wall_time += time.perf_counter() - t0
+                    self.step = target
+                    if self.step % r.thermo_every == 0 or self.step == r.steps:
+                        self._record_thermo()
+                    if self._traj is not None and self.step % r.trajectory_every == 0:
+                        self._traj.append(self.engine.snapshot(), self.step)
+                    if self.step % r.checkpoint_every == 0:
+                        self._checkpoint()
+                    bar.update(self.step)
+        finally:
+            if self._traj is not None:
+                self._traj.close()
+                self._traj = None
+        rate = self._crossings() / max(int(self.engine.n) * max(self.step, 1), 1)
+        if rate > CROSSING_RATE_LIMIT:
+            self.warnings.append(
+                f"wall crossings: {rate:.2e} per particle-step exceeds {CROSSING_RATE_LIMIT:g}"
+                " — the walls leak; check dt, wall.a and the body force"
+            )
+        self._checkpoint()
+        return self._summary(status)
+
+
+class _Progress:
+    """A rich progress bar with ETA (prints only the final state when not on a terminal)."""
+
+    def __init__(self, enabled: bool, total: int, done: int, n: int):
+        self.enabled = enabled and total > 0
+        if self.enabled:
+            from rich.progress import (
+                BarColumn,
+                MofNCompleteColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
+
+            self.p = Progress(
+                TextColumn(f"[bold]FDPD[/] N={n}"),
+                BarColumn(),
+                MofNCompleteColumn(),
+                TextColumn("steps"),
+                TimeElapsedColumn(),
+                TextColumn("ETA"),
+                TimeRemainingColumn(),
+            )
+            self.task = self.p.add_task("run", total=total, completed=done)
+
+    def __enter__(self):
+        if self.enabled:
+            self.p.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        if self.enabled:
+            self.p.__exit__(*exc)
+        return False
+
+    def update(self, done: int) -> None:
+        if self.enabled:
+            self.p.update(self.task, completed=done)
