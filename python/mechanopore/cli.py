@@ -18,8 +18,9 @@ app = typer.Typer(
     no_args_is_help=True,
     help="mechanopore: 2D finite-size DPD of capsules in microfluidic constrictions.",
 )
-err = Console(stderr=True)
-out = Console()
+# soft_wrap: long messages (paths) are not broken at 80 columns when output is not a terminal
+err = Console(stderr=True, soft_wrap=True)
+out = Console(soft_wrap=True)
 
 
 def _load(config: Path):

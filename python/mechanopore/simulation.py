@@ -155,8 +155,6 @@ class Simulation:
         self.area = geometry.fluid_area(self.cfg.channel)
         self.kinds = ["fluid"]
         self.thermo_rows: list[list[float]] = []
-        self.fields_offset: np.ndarray | None = None
-        self.fields_samples_offset = 0
         self.crossings_offset = 0
         self.soft_start_crossings = 0
         self.step = 0
@@ -263,11 +261,15 @@ class Simulation:
             self.thermo_rows = [list(map(float, row)) for row in z["thermo"]]
             self.crossings_offset = int(z["crossings"])
             self.soft_start_crossings = int(z["soft_start_crossings"])
-            self.fields_offset = z["field_sums"]
-            self.fields_samples_offset = int(z["field_samples"])
+            field_sums = np.ascontiguousarray(z["field_sums"], dtype=np.float64).ravel()
+            field_samples = int(z["field_samples"])
             self.wall_time = float(z["wall_time"])
         self.engine = self._make_engine(state, engine_step, True)
         self.engine.enable_fields(*self._fields_grid(), self.cfg.run.fields_every)
+        try:
+            self.engine.restore_fields(field_sums, field_samples)
+        except _core.StateError as exc:
+            raise _engine_error(exc) from exc
         if self.cfg.run.trajectory_every:
             truncate_after(self.out / "trajectory.gsd", self.step)
         self._traj = self._open_trajectory("a")
@@ -313,11 +315,7 @@ class Simulation:
     def _field_sums(self) -> tuple[np.ndarray, int]:
         f = self.engine.fields()
         sums = np.asarray(f["sums"]).reshape(f["n_kinds"], 7, f["nx"], f["ny"])
-        samples = int(f["samples"])
-        if self.fields_offset is not None:
-            sums = sums + self.fields_offset
-            samples += self.fields_samples_offset
-        return sums, samples
+        return sums, int(f["samples"])
 
     def _write_tables(self) -> None:
         buf = io.StringIO()
@@ -404,6 +402,13 @@ class Simulation:
         stops.append(self.step + chunk)
         return min(stops)
 
+    def _blowup_message(self, exc: Exception) -> str:
+        """The engine's message with the step counted in production steps, as in every file."""
+        text, engine_step, pid = exc.args
+        detail = str(text).split(": ", 1)[-1]
+        step = int(engine_step) - self.step_offset
+        return f"blow-up at step {step}, particle {pid}: {detail} (engine step {engine_step})"
+
     def run(self) -> dict[str, Any]:
         """Runs to ``run.steps`` production steps (Ctrl-C stops cleanly with a checkpoint) and
         returns the summary (also written to ``summary.json``)."""
@@ -422,7 +427,7 @@ class Simulation:
                         self.engine.run(target - self.step)
                     except _core.BlowUpError as exc:
                         self.wall_time += time.perf_counter() - t0
-                        msg = str(exc.args[0])
+                        msg = self._blowup_message(exc)
                         self._summary("failed", msg)
                         raise SimulationError(
                             f"{msg}; the last good checkpoint is kept in {self.out}"

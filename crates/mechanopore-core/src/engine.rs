@@ -19,6 +19,7 @@ use rayon::prelude::*;
 
 use crate::error::{invalid_model, invalid_state, Error, Result};
 use crate::forces::{fdpd_pair, wall_force, PairForce, PairParams, WallParams};
+use crate::membranes;
 use crate::model::{LateralWeight, Model};
 use crate::observe::{self, Fields, Thermo};
 use crate::rng::{self, Noise, Stream};
@@ -151,7 +152,8 @@ impl<'a> PairCtx<'a> {
             let r2 = b.r2[l];
             // pairs of kinds with a shorter cutoff than the grid's are masked out, branch-free
             let inside = if r2 < p.r_cut * p.r_cut { 1.0 } else { 0.0 };
-            let r = r2.sqrt().min(p.r_cut);
+            // masked lanes stay finite (the mask multiplies, so inf or NaN must not appear)
+            let r = r2.sqrt().clamp(1e-9, p.r_cut.max(1e-9));
             let mut pf = fdpd_pair::<T>(
                 p,
                 b.dx[l],
@@ -321,6 +323,56 @@ pub struct Engine {
     cell_of: Vec<u32>,
     order: Vec<u32>,
     work: Work,
+    /// The pair table of the cell loop: long pairs masked (they are searched apart).
+    grid_params: Vec<PairParams>,
+    /// Per kind pair: whether it is a long pair (cutoff beyond the grid cell).
+    long: Vec<bool>,
+    /// Identifiers of the particles whose kind takes part in a long pair.
+    long_ids: Vec<u32>,
+    /// Master index of each identifier (u32::MAX for unused identifiers).
+    index_of_id: Vec<u32>,
+    /// Cell-order index of each master index (inverse of `order`).
+    inv_order: Vec<u32>,
+    /// Per identifier: (capsule, bead index) for membrane beads, (u32::MAX, 0) otherwise.
+    bead_of: Vec<(u32, u32)>,
+}
+
+/// 0 for bonded membrane neighbours (k, k+1) without `bonded_conservative`, else 1
+/// (physics.md §5.4).
+fn conservative_factor(bead_of: &[(u32, u32)], m: &Model, a: u32, b: u32) -> f64 {
+    let (ca, ba) = bead_of[a as usize];
+    let (cb, bb) = bead_of[b as usize];
+    if ca == cb && ca != u32::MAX && ba != u32::MAX && bb != u32::MAX {
+        let cap = &m.capsules[ca as usize];
+        let d = ba.abs_diff(bb);
+        if (d == 1 || d as usize == cap.bead_ids.len() - 1) && !cap.bonded_conservative {
+            return 0.0;
+        }
+    }
+    1.0
+}
+
+/// A pair entry that never interacts (finite, so masking it cannot make NaN).
+const MASKED: PairParams = PairParams {
+    a: 0.0,
+    gamma_par: 0.0,
+    gamma_perp: 0.0,
+    sigma_par_dt: 0.0,
+    sigma_perp_dt: 0.0,
+    r_cut: 0.0,
+    inv_r_cut: 0.0,
+};
+
+/// The cell-loop table (long pairs masked) and the long-pair flags.
+fn grid_table(model: &Model, all: &[PairParams]) -> (Vec<PairParams>, Vec<bool>) {
+    let cut = model.grid_cutoff();
+    let long: Vec<bool> = all.iter().map(|p| p.r_cut > cut).collect();
+    let grid = all
+        .iter()
+        .zip(&long)
+        .map(|(p, &l)| if l { MASKED } else { *p })
+        .collect();
+    (grid, long)
 }
 
 fn pair_table(model: &Model) -> Vec<PairParams> {
@@ -375,7 +427,7 @@ impl Engine {
             state.torque = vec![0.0; n];
         }
         state.validate(nk)?;
-        let cut = model.max_cutoff();
+        let cut = model.grid_cutoff();
         let ncx = (model.lx / cut).floor() as usize;
         let ncy = ((model.ly / cut).floor() as usize).max(1);
         let grid = Grid {
@@ -410,8 +462,65 @@ impl Engine {
             .fold(model.wall.r_cut, f64::min);
         let transverse = model.pairs.iter().any(|p| p.gamma_perp > 0.0);
         let n = state.len();
+        let params = pair_table(&model);
+        let (grid_params, long) = grid_table(&model, &params);
+        let max_id = state.id.iter().copied().max().unwrap_or(0) as usize;
+        if max_id > 16 * n + 1024 {
+            return Err(invalid_state(
+                "id",
+                format!("identifiers must be dense (largest {max_id} for {n} particles)"),
+            ));
+        }
+        let mut index_of_id = vec![u32::MAX; max_id + 1];
+        for (k, &id) in state.id.iter().enumerate() {
+            index_of_id[id as usize] = k as u32;
+        }
+        let mut bead_of = vec![(u32::MAX, 0u32); max_id + 1];
+        for (c, cap) in model.capsules.iter().enumerate() {
+            for (b, &id) in cap
+                .bead_ids
+                .iter()
+                .chain(std::iter::once(&cap.centre_id))
+                .enumerate()
+            {
+                let field = format!("capsules[{c}].bead_ids");
+                if id as usize > max_id || index_of_id[id as usize] == u32::MAX {
+                    return Err(invalid_model(
+                        field,
+                        format!("no particle has identifier {id}"),
+                    ));
+                }
+                if bead_of[id as usize].0 != u32::MAX {
+                    return Err(invalid_model(
+                        field,
+                        format!("particle {id} is in two capsules or twice"),
+                    ));
+                }
+                let bead = if b < cap.bead_ids.len() {
+                    b as u32
+                } else {
+                    u32::MAX
+                };
+                bead_of[id as usize] = (c as u32, bead);
+            }
+        }
+        let long_kind: Vec<bool> = (0..nk).map(|k| (0..nk).any(|j| long[k * nk + j])).collect();
+        let mut long_ids: Vec<u32> = state
+            .id
+            .iter()
+            .zip(&state.kind)
+            .filter(|(_, &k)| long_kind[k as usize])
+            .map(|(&id, _)| id)
+            .collect();
+        long_ids.sort_unstable();
         let mut e = Engine {
-            params: pair_table(&model),
+            grid_params,
+            long,
+            long_ids,
+            index_of_id,
+            inv_order: vec![0; n],
+            bead_of,
+            params,
             wall: wall_params(&model),
             nk,
             transverse,
@@ -514,6 +623,7 @@ impl Engine {
         }
         self.model.dt = dt;
         self.params = pair_table(&self.model);
+        self.grid_params = grid_table(&self.model, &self.params).0;
         self.wall = wall_params(&self.model);
         Ok(())
     }
@@ -539,6 +649,25 @@ impl Engine {
     /// The binned field sums accumulated so far (None if not enabled).
     pub fn fields(&self) -> Option<&Fields> {
         self.fields.as_ref()
+    }
+
+    /// Restores saved field sums (resume); the length must match the enabled grid.
+    pub fn restore_fields(&mut self, sums: &[f64], samples: u64) -> Result<()> {
+        let Some(f) = self.fields.as_mut() else {
+            return Err(invalid_state("fields", "fields are not enabled"));
+        };
+        if f.restore(sums, samples) {
+            Ok(())
+        } else {
+            Err(invalid_state(
+                "fields",
+                format!(
+                    "saved sums have {} entries, the grid needs {}",
+                    sums.len(),
+                    f.sums.len()
+                ),
+            ))
+        }
     }
 
     /// Clears the field sums.
@@ -694,6 +823,9 @@ impl Engine {
             let order = std::mem::take(&mut self.order);
             self.st.permute(&order);
             self.order = order;
+            for (k, &id) in self.st.id.iter().enumerate() {
+                self.index_of_id[id as usize] = k as u32;
+            }
         }
         if let Some(f) = self.fields.as_mut() {
             if self.step % f.every == 0 {
@@ -785,7 +917,7 @@ impl Engine {
             periodic_y: self.model.periodic_y,
             cell_start: &self.cell_start,
             w: &self.work,
-            params: &self.params,
+            params: &self.grid_params,
             nk: self.nk,
             r2_max,
             seed: self.model.seed,
@@ -821,6 +953,7 @@ impl Engine {
             }
         }
         let mut virial: f64 = strip_virial.iter().sum();
+        virial += self.long_pairs_and_membranes();
         // walls and body force, per particle
         let walls = &self.walls;
         let wall = self.wall;
@@ -880,6 +1013,94 @@ impl Engine {
         });
         virial += wall_virial.iter().sum::<f64>();
         self.virial = virial;
+    }
+
+    /// Long pairs (capsule–capsule, rc = 1.5) by a direct search over their few particles, with
+    /// the bonded-neighbour rule of physics.md §5.4, and the elastic membrane forces. Serial, in
+    /// identifier order, so the sums do not depend on the thread count. Returns Σ r·F^C.
+    fn long_pairs_and_membranes(&mut self) -> f64 {
+        let n = self.st.len();
+        for k in 0..n {
+            self.inv_order[self.order[k] as usize] = k as u32;
+        }
+        let (inv, ioi) = (&self.inv_order, &self.index_of_id);
+        let sorted = |id: u32| inv[ioi[id as usize] as usize] as usize;
+        let Work {
+            x,
+            y,
+            vx,
+            vy,
+            spin,
+            id,
+            kind,
+            fx: afx,
+            fy: afy,
+            tq: atq,
+        } = &mut self.work;
+        let m = &self.model;
+        let nk = self.nk;
+        let mut virial = 0.0;
+        let idx: Vec<usize> = self.long_ids.iter().map(|&id| sorted(id)).collect();
+        for a in 0..idx.len() {
+            let i = idx[a];
+            let ki = kind[i] as usize;
+            for &j in &idx[a + 1..] {
+                let kj = kind[j] as usize;
+                if !self.long[ki * nk + kj] {
+                    continue;
+                }
+                let p = &self.params[ki * nk + kj];
+                let mut dx = x[i] - x[j];
+                dx -= m.lx * (dx / m.lx).round();
+                let mut dy = y[i] - y[j];
+                if m.periodic_y {
+                    dy -= m.ly * (dy / m.ly).round();
+                }
+                let r2 = dx * dx + dy * dy;
+                if r2 >= p.r_cut * p.r_cut || r2 == 0.0 {
+                    continue;
+                }
+                let conservative = conservative_factor(&self.bead_of, m, id[i], id[j]);
+                let (xi1, xi2) = rng::pair_noise(m.seed, m.noise, self.step, id[i], id[j]);
+                let f = fdpd_pair::<true>(
+                    p,
+                    dx,
+                    dy,
+                    r2.sqrt(),
+                    vx[i] - vx[j],
+                    vy[i] - vy[j],
+                    0.5 * (spin[i] + spin[j]),
+                    xi1,
+                    xi2,
+                    conservative,
+                );
+                afx[i] += f.fx;
+                afy[i] += f.fy;
+                afx[j] -= f.fx;
+                afy[j] -= f.fy;
+                atq[i] += f.torque;
+                atq[j] += f.torque;
+                virial += f.virial;
+            }
+        }
+        for cap in &m.capsules {
+            let c = sorted(cap.centre_id);
+            let beads: Vec<usize> = cap.bead_ids.iter().map(|&id| sorted(id)).collect();
+            let (cx, cy) = (x[c], y[c]);
+            let xs: Vec<f64> = beads.iter().map(|&k| x[k]).collect();
+            let ys: Vec<f64> = beads.iter().map(|&k| y[k]).collect();
+            let xs = membranes::unwrap_x(cx, &xs, m.lx);
+            let (mut bfx, mut bfy) = (vec![0.0; beads.len()], vec![0.0; beads.len()]);
+            let (fcx, fcy) =
+                membranes::add_forces(cap, m.kbt, cx, cy, &xs, &ys, &mut bfx, &mut bfy);
+            for (b, &k) in beads.iter().enumerate() {
+                afx[k] += bfx[b];
+                afy[k] += bfy[b];
+            }
+            afx[c] += fcx;
+            afy[c] += fcy;
+        }
+        virial
     }
 
     /// Second half-kick with the new forces, and stores them (master order).
@@ -985,7 +1206,7 @@ impl Engine {
                     0.5 * (spin(i) + spin(j)),
                     xi1,
                     xi2,
-                    1.0,
+                    conservative_factor(&self.bead_of, m, st.id[i], st.id[j]),
                 );
                 fx[i] += f.fx;
                 fy[i] += f.fy;
@@ -1023,6 +1244,26 @@ impl Engine {
                     tq[i] += f.torque;
                 }
             });
+        }
+        for cap in &m.capsules {
+            let c = self.index_of_id[cap.centre_id as usize] as usize;
+            let beads: Vec<usize> = cap
+                .bead_ids
+                .iter()
+                .map(|&id| self.index_of_id[id as usize] as usize)
+                .collect();
+            let xs: Vec<f64> = beads.iter().map(|&k| st.x[k]).collect();
+            let ys: Vec<f64> = beads.iter().map(|&k| st.y[k]).collect();
+            let xs = membranes::unwrap_x(st.x[c], &xs, m.lx);
+            let (mut bfx, mut bfy) = (vec![0.0; beads.len()], vec![0.0; beads.len()]);
+            let (fcx, fcy) =
+                membranes::add_forces(cap, m.kbt, st.x[c], st.y[c], &xs, &ys, &mut bfx, &mut bfy);
+            for (b, &k) in beads.iter().enumerate() {
+                fx[k] += bfx[b];
+                fy[k] += bfy[b];
+            }
+            fx[c] += fcx;
+            fy[c] += fcy;
         }
         (fx, fy, tq)
     }

@@ -24,6 +24,7 @@
 pub mod engine;
 pub mod error;
 pub mod forces;
+pub mod membranes;
 pub mod model;
 pub mod observe;
 pub mod rng;

@@ -5,6 +5,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::{invalid_model, Result};
+use crate::membranes::CapsuleModel;
 use crate::rng::Noise;
 
 /// Interaction parameters of one pair of particle kinds (physics.md §2.2, §2.7).
@@ -92,6 +93,9 @@ pub struct Model {
     pub polylines: Vec<PolylineModel>,
     /// Steps between reorderings of the particle arrays by cell (memory locality).
     pub sort_every: u64,
+    /// Capsules (ring + centre bead) and their elastic constants; none for a plain fluid.
+    #[serde(default)]
+    pub capsules: Vec<CapsuleModel>,
 }
 
 fn finite_pos(field: &str, v: f64) -> Result<()> {
@@ -130,10 +134,14 @@ impl Model {
         self.kinds.iter().position(|k| k == name)
     }
 
-    /// The largest cutoff of any interaction: the cell edge of the neighbour grid.
-    pub fn max_cutoff(&self) -> f64 {
+    /// The cell edge of the neighbour grid: the largest cutoff of the wall and of every pair
+    /// that involves the first kind (the solvent). Pairs of other kinds with a longer cutoff
+    /// (capsule–capsule, rc = 1.5) are "long" pairs, searched among their few particles only.
+    pub fn grid_cutoff(&self) -> f64 {
+        let solvent = &self.kinds[0];
         self.pairs
             .iter()
+            .filter(|p| &p.kind_a == solvent || &p.kind_b == solvent)
             .map(|p| p.r_cut)
             .fold(self.wall.r_cut, f64::max)
     }
@@ -208,7 +216,7 @@ impl Model {
         finite_nonneg("wall.gamma_perp", w.gamma_perp)?;
         finite_nonneg("wall.alpha", w.alpha)?;
         finite_pos("wall.r_cut", w.r_cut)?;
-        let cell = self.max_cutoff();
+        let cell = self.grid_cutoff();
         if self.lx < 3.0 * cell {
             return Err(invalid_model(
                 "lx",
@@ -257,6 +265,9 @@ impl Model {
                     ));
                 }
             }
+        }
+        for (i, c) in self.capsules.iter().enumerate() {
+            c.validate(&format!("capsules[{i}]"))?;
         }
         Ok(())
     }

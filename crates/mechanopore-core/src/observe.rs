@@ -101,6 +101,17 @@ impl Fields {
         self.samples += 1;
     }
 
+    /// Restores sums saved from an earlier run (resume), so the accumulation continues in the same
+    /// order as an uninterrupted run.
+    pub fn restore(&mut self, sums: &[f64], samples: u64) -> bool {
+        if sums.len() != self.sums.len() {
+            return false;
+        }
+        self.sums.copy_from_slice(sums);
+        self.samples = samples;
+        true
+    }
+
     pub fn reset(&mut self) {
         self.samples = 0;
         self.sums.iter_mut().for_each(|v| *v = 0.0);

@@ -73,6 +73,7 @@ pub fn model(lx: f64, ly: f64, periodic: bool) -> Model {
         },
         polylines,
         sort_every: 50,
+        capsules: vec![],
     }
 }
 
@@ -110,4 +111,58 @@ pub fn fluid(m: &Model, rho: f64, seed: u64) -> State {
 
 pub fn engine(m: Model, s: State, threads: usize) -> Engine {
     Engine::new(m, s, 0, threads, true).expect("engine")
+}
+
+/// Adds a capsule of `nc` beads of radius `r0` centred at (cx, cy) with the paper's constants:
+/// kinds fluid + capsule, fluid–capsule rc = 1, capsule–capsule rc = 1.5 (physics.md §2.7, §5).
+pub fn with_capsule(m: &mut Model, s: &mut State, cx: f64, cy: f64, r0: f64, nc: usize) {
+    use mechanopore_core::membranes::CapsuleModel;
+    if m.kinds.len() == 1 {
+        m.kinds.push("capsule".into());
+        let base = m.pairs[0].clone();
+        m.pairs.push(PairModel {
+            kind_b: "capsule".into(),
+            ..base.clone()
+        });
+        m.pairs.push(PairModel {
+            kind_a: "capsule".into(),
+            kind_b: "capsule".into(),
+            r_cut: 1.5,
+            ..base
+        });
+    }
+    let first = s.id.iter().copied().max().map_or(0, |v| v + 1);
+    let mut ids = Vec::new();
+    for k in 0..=nc {
+        let (x, y) = if k == nc {
+            (cx, cy)
+        } else {
+            let t = std::f64::consts::TAU * k as f64 / nc as f64;
+            (cx + r0 * t.cos(), cy + r0 * t.sin())
+        };
+        s.x.push(x.rem_euclid(m.lx));
+        s.y.push(y);
+        s.vx.push(0.0);
+        s.vy.push(0.0);
+        s.spin.push(0.0);
+        s.fx.push(0.0);
+        s.fy.push(0.0);
+        s.torque.push(0.0);
+        s.id.push(first + k as u32);
+        s.kind.push(1);
+        ids.push(first + k as u32);
+    }
+    let centre_id = ids.pop().unwrap();
+    m.capsules.push(CapsuleModel {
+        centre_id,
+        bead_ids: ids,
+        spring_rest: 2.0 * r0 * (std::f64::consts::PI / nc as f64).sin(),
+        radial_rest: r0,
+        spring_constant: 800.0,
+        radial_constant: 1600.0,
+        area_constant: 6000.0,
+        area_terms: 1.0,
+        area_ref: std::f64::consts::PI * r0 * r0,
+        bonded_conservative: false,
+    });
 }

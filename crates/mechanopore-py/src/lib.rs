@@ -183,6 +183,13 @@ impl Engine {
         Ok(Some(d))
     }
 
+    /// Restores saved field sums (flat, as returned by `fields()`) and their sample count.
+    fn restore_fields(&mut self, sums: PyReadonlyArray1<'_, f64>, samples: u64) -> PyResult<()> {
+        self.inner
+            .restore_fields(sums.as_slice()?, samples)
+            .map_err(to_py)
+    }
+
     fn reset_fields(&mut self) {
         self.inner.reset_fields()
     }
