@@ -93,6 +93,62 @@ def run(
 
 
 @app.command()
+def transit(
+    config: Path = typer.Argument(..., help="Transit configuration (TOML) with a [capsule]."),
+    out_dir: Path = typer.Option(..., "--out", help="Run folder."),
+    seed: int | None = typer.Option(None, "--seed", min=0, max=2**32 - 1, help="Run seed."),
+    threads: int | None = typer.Option(None, "--threads", min=1, help="Engine threads."),
+    progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress bar."),
+) -> None:
+    """One capsule transit (quiescent reference, developed flow, insertion, transit)."""
+    from mechanopore.simulation import SimulationError
+    from mechanopore.studies.transit import run_transit
+
+    cfg = _load(config).with_overrides(threads=threads)
+    if seed is None:
+        seed = cfg.run.seed if cfg.run.seed is not None else secrets.randbelow(2**32)
+        out.print(f"seed {seed}")
+    try:
+        s = run_transit(cfg, out_dir, seed=seed, progress=progress)
+    except SimulationError as exc:
+        err.print(f"[bold red]run failed[/]: {exc}", highlight=False)
+        raise typer.Exit(1) from None
+    for w in s.get("warnings", []):
+        err.print(f"[bold yellow]WARNING[/] {w}", highlight=False)
+    out.print(
+        f"{s['status']}: transit {s['transit_time']:.1f} tau in {s['wall_time_s']:.0f} s, "
+        f"l0_q = {s['l0_q']:.4f}; outputs in {out_dir}"
+    )
+
+
+@app.command()
+def study(
+    name: str = typer.Argument("paper", help="The study: 'paper' (Rajkamal & Vedantam 2021)."),
+    quick: bool = typer.Option(False, "--quick", help="Small, minutes-long version."),
+    seeds: int | None = typer.Option(None, "--seeds", min=1, help="Seeds per width."),
+    out_dir: Path = typer.Option(Path("study"), "--out", help="Study folder."),
+    jobs: int = typer.Option(2, "--jobs", min=1, help="Runs in parallel (one thread each)."),
+    progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress display."),
+) -> None:
+    """Run the paper's whole study (resumable) and write its report."""
+    if name != "paper":
+        err.print(f"[bold red]error[/]: unknown study '{name}'; available: paper")
+        raise typer.Exit(2)
+    from mechanopore.studies.paper import run_study
+
+    res = run_study(out_dir, quick=quick, seeds=seeds, jobs=jobs, progress=progress)
+    out.print(
+        f"study finished in {res['wall_time_s'] / 60:.1f} min: {res['runs']} runs, "
+        f"{len(res['failed'])} failed"
+    )
+    if res.get("report"):
+        out.print(f"report: {res['report']}")
+    if res["failed"]:
+        err.print("failed runs: " + ", ".join(res["failed"]) + " (see their summary.json)")
+        raise typer.Exit(1)
+
+
+@app.command()
 def check(config: Path = typer.Argument(..., help="Run configuration (TOML).")) -> None:
     """Validate a configuration and print the resolved values."""
     import tomli_w

@@ -25,6 +25,7 @@ one :class:`ConfigError`, one line each, as ``<dotted.field.path>: <message>``.
 from __future__ import annotations
 
 import os
+import re
 import tempfile
 import typing
 from collections.abc import Mapping
@@ -403,6 +404,105 @@ class RunSettings(_Section):
     sort_every: int = Field(50, ge=1, description="Particle re-sorting interval (cache locality).")
 
 
+class CapsuleConfig(_Section):
+    """``[capsule]``: the capsule model of physics.md §5 (a ring of ``beads`` beads plus a centre
+    bead; ring springs, radial springs, an area term). Constants are dimensionless: the energies
+    carry kBT (paper eqs. 10–11). Capsule–capsule pairs use ``r_cut = 1.5`` and the DPD constants
+    below; fluid–capsule pairs use the ``[fluid]`` constants."""
+
+    enabled: bool = Field(False, description="Add capsules (transit runs and studies).")
+    centres: list[list[float]] = Field(
+        default_factory=lambda: [[35.0, 20.0]],
+        description="[C] start centre of each capsule (paper: not given; middle of the inlet).",
+    )
+    diameter: float = Field(24.0, gt=0, description="Capsule diameter Dc (24 rc = 12 µm, HeLa).")
+    beads: int = Field(80, ge=8, le=2000, description="Membrane beads Nc (paper 80).")
+    spring_constant: float = Field(800.0, ge=0, description="ks (paper 800).")
+    radial_constant: float = Field(1600.0, ge=0, description="kR (paper 1600).")
+    area_constant: float = Field(6000.0, ge=0, description="kA (paper 6000).")
+    area_terms: float = Field(
+        1.0,
+        ge=0,
+        description="[C] n_A, times the area term is counted (1 = one global term; eq. 11 "
+        "literally sums Nc identical terms = 80).",
+    )
+    bonded_conservative: bool = Field(
+        False,
+        description="[C] bonded neighbours keep the capsule-capsule repulsion (literal reading; "
+        "crumples the rest shape, physics.md §5.4).",
+    )
+    spring_rest: float | None = Field(
+        None, gt=0, description="[C] l0; None = inscribed polygon side 2 R0 sin(pi/Nc)."
+    )
+    area_ref: float | None = Field(None, gt=0, description="A0; None = pi R0^2 (paper).")
+    r_cut: float = Field(1.5, gt=0, description="Capsule-capsule cutoff (paper 1.5).")
+    a: float = Field(50.0, ge=0, description="Capsule-capsule conservative amplitude (50).")
+    gamma_par: float = Field(45.0, ge=0, description="Capsule-capsule gamma_par (45).")
+    gamma_perp: float = Field(45.0, ge=0, description="Capsule-capsule gamma_perp (45).")
+
+    @field_validator("centres", mode="before")
+    @classmethod
+    def _centres_as_lists(cls, value: Any) -> Any:
+        return _as_list(value)
+
+    @field_validator("centres")
+    @classmethod
+    def _centres_are_pairs(cls, value: list[list[float]]) -> list[list[float]]:
+        if not value:
+            raise ValueError("give at least one centre [x, y]")
+        for c in value:
+            if len(c) != 2:
+                raise ValueError(f"each centre is [x, y], got {c}")
+        return value
+
+    @property
+    def radius(self) -> float:
+        return 0.5 * self.diameter
+
+    def rest_length(self) -> float:
+        """Spring rest length l0."""
+        if self.spring_rest is not None:
+            return self.spring_rest
+        return 2.0 * self.radius * float(np.sin(np.pi / self.beads))
+
+    def reference_area(self) -> float:
+        """A0."""
+        return self.area_ref if self.area_ref is not None else float(np.pi * self.radius**2)
+
+
+class ProtocolConfig(_Section):
+    """``[protocol]``: the transit protocol of physics.md §6.1 (all counts in steps)."""
+
+    quiescent_box: float = Field(
+        40.0,
+        gt=0,
+        description="[C] side of the periodic box of the quiescent reference (capsule at rest "
+        "in fluid; away from walls, so it holds for every channel).",
+    )
+    quiescent_equilibrate: int = Field(10000, ge=0, description="Rest equilibration (50 tau).")
+    quiescent_average: int = Field(20000, ge=1, description="Averaging of l0_q (100 tau).")
+    sample_every: int = Field(20, ge=1, description="Capsule sampling interval (0.1 tau).")
+    develop_window: int = Field(
+        20000,
+        ge=1,
+        description="Flow-development window; steady when the flux changes less "
+        "than develop_tolerance between two windows (100 tau).",
+    )
+    develop_tolerance: float = Field(0.02, gt=0, description="Relative flux change (2 %).")
+    develop_min_windows: int = Field(2, ge=1, description="Fewest development windows.")
+    develop_max_windows: int = Field(20, ge=1, description="Most development windows.")
+    develop_seed: int = Field(
+        12345,
+        ge=0,
+        lt=SEED_LIMIT,
+        description="Seed of the shared developed flow (reused across run seeds and capsules).",
+    )
+    target_x: float = Field(
+        265.0, gt=0, description="Stop when the capsule centroid reaches this x (outlet middle)."
+    )
+    max_transit_steps: int = Field(600000, ge=1, description="Safety limit of the transit.")
+
+
 class RunConfig(_Section):
     """A complete run: every section optional, defaults are the paper's values."""
 
@@ -415,6 +515,69 @@ class RunConfig(_Section):
     integrator: IntegratorConfig = Field(default_factory=IntegratorConfig)
     flow: FlowConfig = Field(default_factory=FlowConfig)
     run: RunSettings = Field(default_factory=RunSettings)
+    capsule: CapsuleConfig = Field(default_factory=CapsuleConfig)
+    protocol: ProtocolConfig = Field(default_factory=ProtocolConfig)
+
+    @model_validator(mode="after")
+    def _capsule_fits(self) -> RunConfig:
+        if not self.capsule.enabled:
+            return self
+        problem = geometry.check_fits(self.channel, self.capsule.diameter)
+        if problem:
+            raise ValueError(f"capsule.diameter: {problem}")
+        for c in self.capsule.centres:
+            inside = geometry.in_fluid(
+                np.array([c], dtype=float),
+                geometry.wall_polylines(self.channel),
+                self.channel.length,
+            )
+            if (
+                not (0 <= c[0] < self.channel.length and 0 <= c[1] <= self.channel.height)
+                or not (inside[0])
+            ):
+                raise ValueError(f"capsule.centres: centre {c} is not in the fluid region")
+        if self.protocol.target_x >= self.channel.length + self.capsule.centres[0][0]:
+            raise ValueError("protocol.target_x: beyond one pass of the channel")
+        return self
+
+    def capsule_model(self, centre_id: int, bead_ids: list[int]) -> dict[str, Any]:
+        """The engine dict of one capsule with these particle identifiers."""
+        c = self.capsule
+        return {
+            "centre_id": int(centre_id),
+            "bead_ids": [int(i) for i in bead_ids],
+            "spring_rest": float(c.rest_length()),
+            "radial_rest": float(c.radius),
+            "spring_constant": float(c.spring_constant),
+            "radial_constant": float(c.radial_constant),
+            "area_constant": float(c.area_constant),
+            "area_terms": float(c.area_terms),
+            "area_ref": float(c.reference_area()),
+            "bonded_conservative": bool(c.bonded_conservative),
+        }
+
+    def engine_model_with_capsules(
+        self, seed: int, capsules: list[tuple[int, list[int]]]
+    ) -> dict[str, Any]:
+        """``engine_model`` plus the capsule kind, its pairs and the given capsules
+        ((centre id, bead ids) each): fluid–capsule pairs take the ``[fluid]`` constants at the
+        fluid cutoff, capsule–capsule pairs the ``[capsule]`` ones (physics.md §2.7)."""
+        m = self.engine_model(seed)
+        c = self.capsule
+        m["kinds"] = ["fluid", "capsule"]
+        m["pairs"].append(dict(m["pairs"][0], kind_b="capsule"))
+        m["pairs"].append(
+            {
+                "kind_a": "capsule",
+                "kind_b": "capsule",
+                "a": float(c.a),
+                "gamma_par": float(c.gamma_par),
+                "gamma_perp": float(c.gamma_perp),
+                "r_cut": float(c.r_cut),
+            }
+        )
+        m["capsules"] = [self.capsule_model(cid, bids) for cid, bids in capsules]
+        return m
 
     def with_overrides(
         self, steps: int | None = None, seed: int | None = None, threads: int | None = None
@@ -561,6 +724,10 @@ def _problems_from(exc: ValidationError) -> list[tuple[str, str]]:
             if msg.startswith("Input should be "):
                 msg = "must be " + msg.removeprefix("Input should be ")
             msg = f"{msg} (got {_short_repr(err['input'])})"
+        # whole-config checks name their field as "section.key: message"
+        named = re.match(r"^([a-z_]+\.[a-z_.\d]+): (.*)$", msg, re.S)
+        if not loc and named:
+            path, msg = named.group(1), named.group(2)
         problems.append((path, msg))
     return problems
 

@@ -216,7 +216,8 @@ def test_good_fixture_loads_and_round_trips(path: Path, tmp_path: Path):
     assert load_config(out) == cfg
     text = out.read_text(encoding="utf-8")
     assert "lambda = " in text and "lambda_" not in text
-    assert ("seed = " in text) == (cfg.run.seed is not None)
+    has_seed = any(line.startswith("seed = ") for line in text.splitlines())
+    assert has_seed == (cfg.run.seed is not None)
     assert [p.name for p in tmp_path.iterdir()] == ["resolved.toml"]  # no temp file left
 
 

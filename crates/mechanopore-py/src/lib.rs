@@ -43,6 +43,14 @@ type Forces<'py> = (
     Bound<'py, PyArray1<f64>>,
 );
 
+/// Four numpy arrays: x, y, vx, vy.
+type Kinematics<'py> = (
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+    Bound<'py, PyArray1<f64>>,
+);
+
 fn vec_f64(a: Option<PyReadonlyArray1<'_, f64>>, n: usize) -> PyResult<Vec<f64>> {
     match a {
         Some(a) => Ok(a.as_slice()?.to_vec()),
@@ -134,6 +142,36 @@ impl Engine {
         d.set_item("kind", s.kind.into_pyarray(py))?;
         d.set_item("step", self.inner.step())?;
         Ok(d)
+    }
+
+    /// Positions, velocities of the particles with the given identifiers, in that order:
+    /// (x, y, vx, vy). Raises StateError for an unknown identifier.
+    fn particles_by_id<'py>(
+        &self,
+        py: Python<'py>,
+        ids: PyReadonlyArray1<'_, u32>,
+    ) -> PyResult<Kinematics<'py>> {
+        let st = self.inner.state();
+        let max_id = st.id.iter().copied().max().unwrap_or(0) as usize;
+        let mut index = vec![u32::MAX; max_id + 1];
+        for (k, &id) in st.id.iter().enumerate() {
+            index[id as usize] = k as u32;
+        }
+        let ids = ids.as_slice()?;
+        let mut out: [Vec<f64>; 4] = Default::default();
+        for &id in ids {
+            let k = index.get(id as usize).copied().unwrap_or(u32::MAX);
+            if k == u32::MAX {
+                return Err(StateError::new_err((format!("id: no particle {id}"), "id")));
+            }
+            let k = k as usize;
+            out[0].push(st.x[k]);
+            out[1].push(st.y[k]);
+            out[2].push(st.vx[k]);
+            out[3].push(st.vy[k]);
+        }
+        let [x, y, vx, vy] = out;
+        Ok((x.into_pyarray(py), y.into_pyarray(py), vx.into_pyarray(py), vy.into_pyarray(py)))
     }
 
     /// Instantaneous thermodynamic sums (see `mechanopore_core::observe::Thermo`).

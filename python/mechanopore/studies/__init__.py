@@ -1,0 +1,1 @@
+"""Studies: the capsule transit protocol, the paper's study, and parameter sweeps."""

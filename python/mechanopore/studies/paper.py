@@ -1,0 +1,273 @@
+"""The paper's whole study in one command (Rajkamal & Vedantam 2021, Figs. 4–14).
+
+Series:
+
+- **straight**: capsule in the straight 300 × 40 channel at f^E = 0.04, 0.08, 0.2, 0.5 (Fig. 5
+  shapes) and 0.06 (Fig. 6, the constant-speed check);
+- **constriction**: W = 8, 12, 16 rc, each with several seeds (Figs. 7–14).
+
+Every run is an independent process (one engine thread each, ``jobs`` at a time), resumable:
+a finished run is not redone and an interrupted one resumes from its checkpoint. The developed
+flows and quiescent references are shared through ``STUDY/cache`` (file locks keep parallel runs
+from developing the same flow twice).
+
+``quick`` is the same study on a channel scaled by 0.4 (120 × 16, W = 3.2, 4.8, 6.4, a capsule of
+diameter 9.6 with 32 beads, so the bead spacing stays ≈ 0.94 rc), with a stronger body force and
+short protocol phases: minutes, not hours, and qualitative only.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from mechanopore.config import parse_config
+from mechanopore.io.atomic import write_json
+from mechanopore.io.provenance import provenance
+
+PAPER_WIDTHS = (8.0, 12.0, 16.0)
+PAPER_STRAIGHT = (0.04, 0.08, 0.2, 0.5)
+PAPER_CHECK = 0.06
+
+
+@dataclass
+class StudyRun:
+    """One run of a study: its name, series, swept values and resolved configuration."""
+
+    name: str
+    series: str
+    params: dict[str, Any]
+    config: dict[str, Any] = field(repr=False)
+
+    @property
+    def seed(self) -> int:
+        return int(self.params["seed"])
+
+
+def _scaled_channel(scale: float, width: float | None) -> dict[str, Any]:
+    lengths = {
+        "inlet_length": 70,
+        "converging_length": 70,
+        "constriction_length": 20,
+        "diverging_length": 70,
+        "outlet_length": 70,
+    }
+    ch: dict[str, Any] = {"length": 300.0 * scale, "height": 40.0 * scale}
+    if width is None:
+        ch["kind"] = "straight"
+    else:
+        ch.update(
+            kind="constriction",
+            constriction_width=width,
+            **{k: v * scale for k, v in lengths.items()},
+        )
+    return ch
+
+
+def study_runs(quick: bool = False, seeds: int = 3) -> list[StudyRun]:
+    """The runs of the paper study (or its quick version)."""
+    if quick:
+        scale, beads = 0.4, 32
+        widths = tuple(round(w * scale, 3) for w in PAPER_WIDTHS)
+        straight, check, f_con = (0.1, 0.5), 0.2, 0.5
+        protocol = {
+            "quiescent_box": 20.0,
+            "quiescent_equilibrate": 1000,
+            "quiescent_average": 2000,
+            "develop_window": 2000,
+            "develop_min_windows": 2,
+            "develop_max_windows": 3,
+            "target_x": 92.0,
+            "max_transit_steps": 60000,
+        }
+        run = {"soft_start_steps": 500, "checkpoint_every": 5000, "threads": 1}
+    else:
+        scale, beads = 1.0, 80
+        widths, straight, check, f_con = PAPER_WIDTHS, PAPER_STRAIGHT, PAPER_CHECK, 0.06
+        protocol, run = {}, {"threads": 1}
+    height = 40.0 * scale
+    capsule = {
+        "enabled": True,
+        "diameter": 24.0 * scale,
+        "beads": beads,
+        "centres": [[35.0 * scale, height / 2]],
+    }
+    runs: list[StudyRun] = []
+
+    def add(name: str, series: str, width: float | None, force: float, seed: int) -> None:
+        data = {
+            "channel": _scaled_channel(scale, width),
+            "flow": {"body_force": force},
+            "capsule": capsule,
+            "protocol": protocol,
+            "run": dict(run, seed=seed),
+        }
+        cfg = parse_config(data)
+        runs.append(
+            StudyRun(
+                name,
+                series,
+                {"constriction_width": width, "body_force": force, "seed": seed},
+                cfg.model_dump(by_alias=True),
+            )
+        )
+
+    for w in widths:
+        for s in range(1, seeds + 1):
+            add(f"W{w:g}_s{s}", "constriction", w, f_con, s)
+    for f in sorted(set(straight) | {check}):
+        add(f"straight_f{f:g}_s1", "straight", None, f, 1)
+    return runs
+
+
+def _worker(cfg_dict: dict[str, Any], folder: str, seed: int, cache: str) -> dict[str, Any]:
+    os.environ.setdefault("RAYON_NUM_THREADS", "1")
+    from mechanopore.studies.transit import run_transit
+
+    cfg = parse_config(cfg_dict)
+    try:
+        s = run_transit(cfg, folder, seed=seed, progress=False, flow_cache=cache)
+        return {"status": s.get("status", "complete"), "error": None}
+    except Exception as exc:  # recorded, the other runs go on
+        return {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
+
+
+def run_study(
+    out_dir: str | Path,
+    *,
+    quick: bool = False,
+    seeds: int | None = None,
+    jobs: int = 1,
+    progress: bool = True,
+    report: bool = True,
+    console: Any = None,
+) -> dict[str, Any]:
+    """Runs the study into ``out_dir`` (resumable) and builds its report."""
+    out = Path(out_dir)
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    seeds = seeds if seeds is not None else (1 if quick else 3)
+    runs = study_runs(quick=quick, seeds=seeds)
+    t0 = time.perf_counter()
+    status: dict[str, dict[str, Any]] = {}
+    for r in runs:
+        summ = out / "runs" / r.name / "summary.json"
+        if summ.exists():
+            s = json.loads(summ.read_text())
+            if s.get("status") == "complete":
+                status[r.name] = {"status": "complete", "error": None}
+
+    def write_index() -> None:
+        write_json(
+            out / "study.json",
+            {
+                "name": "quick" if quick else "paper",
+                "seeds": seeds,
+                "jobs": jobs,
+                "wall_time_s": time.perf_counter() - t0,
+                "runs": [
+                    {
+                        "name": r.name,
+                        "series": r.series,
+                        "params": r.params,
+                        "folder": f"runs/{r.name}",
+                        "quick": quick,
+                        **status.get(r.name, {"status": "pending", "error": None}),
+                    }
+                    for r in runs
+                ],
+                "provenance": provenance(),
+            },
+        )
+
+    write_index()
+    todo = [r for r in runs if r.name not in status]
+    bar = _StudyProgress(progress and bool(todo), out, [r.name for r in runs], status)
+    with bar, ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:
+        pending: dict[Future, StudyRun] = {
+            pool.submit(
+                _worker, r.config, str(out / "runs" / r.name), r.seed, str(out / "cache")
+            ): r
+            for r in todo
+        }
+        while pending:
+            done, _ = wait(list(pending), timeout=1.0, return_when=FIRST_COMPLETED)
+            for fut in done:
+                r = pending.pop(fut)
+                status[r.name] = fut.result()
+                write_index()
+            bar.update()
+    write_index()
+    result = {
+        "study_dir": str(out),
+        "wall_time_s": time.perf_counter() - t0,
+        "failed": [n for n, s in status.items() if s["status"] == "failed"],
+        "runs": len(runs),
+    }
+    if report:
+        from mechanopore.report import build_report
+
+        result["report"] = str(build_report(out))
+    return result
+
+
+class _StudyProgress:
+    """One progress display across all runs: each run's fraction from its progress.json."""
+
+    def __init__(
+        self, enabled: bool, out: Path, names: list[str], status: dict[str, dict[str, Any]]
+    ):
+        self.enabled, self.out, self.names, self.status = enabled, out, names, status
+        if enabled:
+            from rich.progress import (
+                BarColumn,
+                Progress,
+                TextColumn,
+                TimeElapsedColumn,
+                TimeRemainingColumn,
+            )
+
+            self.p = Progress(
+                TextColumn("[bold]study[/] {task.fields[info]}"),
+                BarColumn(),
+                TextColumn("{task.percentage:>5.1f} %"),
+                TimeElapsedColumn(),
+                TextColumn("ETA"),
+                TimeRemainingColumn(),
+            )
+            self.task = self.p.add_task("study", total=float(len(names)), info="")
+
+    def __enter__(self):
+        if self.enabled:
+            self.p.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        if self.enabled:
+            self.update()
+            self.p.__exit__(*exc)
+        return False
+
+    def update(self) -> None:
+        if not self.enabled:
+            return
+        total = 0.0
+        for n in self.names:
+            if self.status.get(n, {}).get("status") in ("complete", "failed", "incomplete"):
+                total += 1.0
+                continue
+            try:
+                total += json.loads((self.out / "runs" / n / "progress.json").read_text())[
+                    "fraction"
+                ]
+            except (OSError, ValueError, KeyError):
+                pass
+        done = sum(1 for s in self.status.values() if s["status"] == "complete")
+        failed = sum(1 for s in self.status.values() if s["status"] == "failed")
+        self.p.update(
+            self.task, completed=total, info=f"{done}/{len(self.names)} done, {failed} failed"
+        )

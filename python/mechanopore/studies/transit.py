@@ -1,0 +1,625 @@
+"""One capsule transit (physics.md §6.1), resumable, with its outputs in one folder.
+
+Protocol:
+
+1. **Quiescent reference** [C]: the capsule at rest in a periodic fluid box of side
+   ``protocol.quiescent_box`` (no walls, f = 0): equilibrate ``quiescent_equilibrate`` steps, then
+   average every bond length over ``quiescent_average`` steps → l0_q, the strain reference of
+   eq. 15 (physics.md §6.2), plus the rest area and the fluid inside. Cached and shared by every
+   run with the same capsule, fluid and integrator.
+2. **Flow development** (fluid only): fill the channel, soft start, body force on; run windows of
+   ``develop_window`` steps until the mean flow velocity changes by less than
+   ``develop_tolerance`` between windows (T-23). Cached and shared across run seeds and capsule
+   settings (seeded by ``protocol.develop_seed``); its binned fields are the Fig. 4 maps.
+3. **Insertion**: the capsule at ``capsule.centres`` into the developed flow; bead velocities =
+   the local mean fluid velocity, spins 0; the fluid inside is kept (the capsule is fluid-filled).
+4. **Transit**: run until the area centroid of the membrane reaches ``protocol.target_x``,
+   sampling bead positions every ``protocol.sample_every`` steps; checkpoint every
+   ``run.checkpoint_every`` steps so an interrupted run resumes bitwise.
+
+Folder: ``config.toml``, ``quiescent.npz``, ``flow_fields.npz``, ``capsule.npz`` (time, step,
+beads (F, Nc, 2) unwrapped in x, centre (F, 2), n_inside (F,), l0_q, area_q, R0, A0, lx, ly,
+constriction_width, body_force, regions, wall_bottom, wall_top, dt), ``transit_checkpoint.npz``,
+``progress.json`` (fraction done, for study-wide progress) and ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import json
+import os
+import time
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mechanopore import _core, geometry
+from mechanopore.analysis.fields import field_means
+from mechanopore.config import RunConfig, dump_config, load_config, parse_config
+from mechanopore.io.atomic import atomic_savez, write_json
+from mechanopore.io.provenance import provenance
+from mechanopore.simulation import SimulationError, initial_state
+
+
+# ------------------------------------------------------------------------------- helpers
+def _hash(data: Any) -> str:
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
+
+
+@contextmanager
+def _locked(path: Path):
+    """An exclusive file lock, so parallel runs develop a shared flow once."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "a+") as fh:
+        fcntl.flock(fh, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh, fcntl.LOCK_UN)
+
+
+def _engine(
+    model: dict[str, Any],
+    state: dict[str, np.ndarray],
+    step: int,
+    threads: int,
+    forces: bool = False,
+) -> Any:
+    kw = {}
+    if forces:
+        kw = {"fx": state["fx"], "fy": state["fy"], "torque": state["torque"]}
+    try:
+        return _core.Engine(
+            json.dumps(model),
+            state["x"],
+            state["y"],
+            state["vx"],
+            state["vy"],
+            state["spin"],
+            state["id"].astype(np.uint32),
+            state["kind"].astype(np.uint8),
+            step=step,
+            threads=threads,
+            **kw,
+        )
+    except (_core.ModelError, _core.StateError) as exc:
+        raise SimulationError(str(exc.args[0])) from exc
+
+
+def _run(engine: Any, n: int, what: str) -> None:
+    try:
+        engine.run(int(n))
+    except _core.BlowUpError as exc:
+        raise SimulationError(f"{what}: {exc.args[0]}") from exc
+
+
+def _soft_start(engine: Any, cfg: RunConfig) -> None:
+    r = cfg.run
+    if r.soft_start_steps:
+        engine.set_dt(cfg.integrator.dt * r.soft_start_dt_factor)
+        _run(engine, r.soft_start_steps, "soft start")
+    engine.set_dt(cfg.integrator.dt)
+
+
+def ring(cfg: RunConfig, centre: tuple[float, float]) -> np.ndarray:
+    """Bead positions (Nc, 2) of a capsule at rest: a regular polygon, CCW from +x."""
+    nc = cfg.capsule.beads
+    t = 2.0 * np.pi * np.arange(nc) / nc
+    return np.stack(
+        [centre[0] + cfg.capsule.radius * np.cos(t), centre[1] + cfg.capsule.radius * np.sin(t)],
+        axis=1,
+    )
+
+
+def add_capsules(
+    cfg: RunConfig, state: dict[str, np.ndarray], centres: list[list[float]], velocity_field: bool
+) -> tuple[dict[str, np.ndarray], list[tuple[int, list[int]]]]:
+    """Appends capsules (beads + centre bead, kind 1) to a fluid state. With
+    ``velocity_field`` the beads take the mean velocity of the fluid within 1.5 rc."""
+    lx = cfg.channel.length
+    next_id = int(state["id"].max()) + 1 if len(state["id"]) else 0
+    add: dict[str, list[np.ndarray]] = {k: [] for k in state}
+    caps = []
+    for c in centres:
+        pts = np.vstack([ring(cfg, (c[0], c[1])), [c[0], c[1]]])
+        n = len(pts)
+        vel = np.zeros((n, 2))
+        if velocity_field:
+            fluid = state["kind"] == 0
+            fx, fy = state["x"][fluid], state["y"][fluid]
+            fvx, fvy = state["vx"][fluid], state["vy"][fluid]
+            for k, (px, py) in enumerate(pts):
+                dx = (fx - px + 0.5 * lx) % lx - 0.5 * lx
+                near = dx * dx + (fy - py) ** 2 < 1.5**2
+                if near.any():
+                    vel[k] = fvx[near].mean(), fvy[near].mean()
+        ids = np.arange(next_id, next_id + n, dtype=np.uint32)
+        next_id += n
+        add["x"].append(np.mod(pts[:, 0], lx))
+        add["y"].append(pts[:, 1])
+        add["vx"].append(vel[:, 0])
+        add["vy"].append(vel[:, 1])
+        add["spin"].append(np.zeros(n))
+        add["id"].append(ids)
+        add["kind"].append(np.ones(n, dtype=np.uint8))
+        for k in ("fx", "fy", "torque"):
+            if k in state:
+                add[k].append(np.zeros(n))
+        caps.append((int(ids[-1]), [int(i) for i in ids[:-1]]))
+    out = {k: np.concatenate([state[k], *add[k]]) if add[k] else state[k] for k in state}
+    out["id"] = out["id"].astype(np.uint32)
+    out["kind"] = out["kind"].astype(np.uint8)
+    return out, caps
+
+
+class CapsuleTracker:
+    """Follows one capsule's beads with x unwrapped continuously across the periodic seam."""
+
+    def __init__(self, centre_id: int, bead_ids: list[int], lx: float):
+        self.ids = np.array(bead_ids + [centre_id], dtype=np.uint32)
+        self.lx = lx
+        self.shift = 0.0
+        self.last_cx: float | None = None
+
+    def sample(self, engine: Any) -> tuple[np.ndarray, np.ndarray]:
+        x, y, _, _ = engine.particles_by_id(self.ids)
+        cx = x[-1]
+        if self.last_cx is not None:
+            jump = cx + self.shift - self.last_cx
+            self.shift -= self.lx * np.round(jump / self.lx)
+        cxu = cx + self.shift
+        self.last_cx = cxu
+        bx = x[:-1] + self.shift
+        bx -= self.lx * np.round((bx - cxu) / self.lx)
+        return np.stack([bx, y[:-1]], axis=1), np.array([cxu, y[-1]])
+
+
+def polygon_centroid(p: np.ndarray) -> np.ndarray:
+    """Area centroid of a closed polygon (Nc, 2)."""
+    x, y = p[:, 0], p[:, 1]
+    x1, y1 = np.roll(x, -1), np.roll(y, -1)
+    cross = x * y1 - x1 * y
+    a = 0.5 * cross.sum()
+    return np.array([((x + x1) * cross).sum(), ((y + y1) * cross).sum()]) / (6.0 * a)
+
+
+def fluid_inside(engine: Any, beads: np.ndarray, lx: float) -> int:
+    """Fluid particles inside the membrane polygon (exchange across the membrane)."""
+    from matplotlib.path import Path as MplPath
+
+    snap_x, snap_y, kind = _fluid_positions(engine)
+    lo, hi = beads.min(axis=0), beads.max(axis=0)
+    cx = 0.5 * (lo[0] + hi[0])
+    dx = (snap_x - cx + 0.5 * lx) % lx - 0.5 * lx + cx
+    box = (kind == 0) & (dx >= lo[0]) & (dx <= hi[0]) & (snap_y >= lo[1]) & (snap_y <= hi[1])
+    pts = np.stack([dx[box], snap_y[box]], axis=1)
+    return int(MplPath(beads).contains_points(pts).sum()) if len(pts) else 0
+
+
+def _fluid_positions(engine: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    s = engine.snapshot()
+    return s["x"], s["y"], s["kind"]
+
+
+def regions(cfg: RunConfig) -> np.ndarray:
+    """x of the region boundaries: inlet, converging, constriction, diverging, outlet."""
+    ch = cfg.channel
+    if ch.kind != "constriction":
+        return np.array([0.0, np.nan, np.nan, np.nan, np.nan, ch.length])
+    lengths = [
+        ch.inlet_length,
+        ch.converging_length,
+        ch.constriction_length,
+        ch.diverging_length,
+        ch.outlet_length,
+    ]
+    return np.concatenate([[0.0], np.cumsum(lengths)])
+
+
+# ------------------------------------------------------------------- 1. quiescent reference
+def quiescent_reference(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[str, Any]:
+    """l0_q, rest area and fluid inside of the capsule at rest (cached in ``cache``)."""
+    p = cfg.protocol
+    box = p.quiescent_box
+    key = _hash(
+        {
+            "system": cfg.system.model_dump(),
+            "fluid": cfg.fluid.model_dump(),
+            "integrator": cfg.integrator.model_dump(by_alias=True),
+            "capsule": cfg.capsule.model_dump(exclude={"centres", "enabled"}),
+            "box": box,
+            "eq": p.quiescent_equilibrate,
+            "avg": p.quiescent_average,
+            "every": p.sample_every,
+            "seed": p.develop_seed,
+            "soft": [cfg.run.soft_start_steps, cfg.run.soft_start_dt_factor],
+        }
+    )
+    path = cache / f"quiescent_{key}.npz"
+    with _locked(cache / f".quiescent_{key}.lock"):
+        if path.exists():
+            with np.load(path) as z:
+                return {k: z[k] for k in z.files}
+        qcfg = parse_config(
+            dict(
+                cfg.model_dump(by_alias=True),
+                channel={"kind": "periodic", "length": box, "height": box},
+                flow={"body_force": 0.0},
+                capsule=dict(cfg.capsule.model_dump(), centres=[[box / 2, box / 2]]),
+                protocol=dict(cfg.protocol.model_dump(), target_x=box),
+            )
+        )
+        st = initial_state(qcfg, p.develop_seed)
+        st, caps = add_capsules(qcfg, st, qcfg.capsule.centres, velocity_field=False)
+        model = qcfg.engine_model_with_capsules(p.develop_seed, caps)
+        e = _engine(model, st, 0, threads)
+        _soft_start(e, qcfg)
+        _run(e, p.quiescent_equilibrate, "quiescent equilibration")
+        track = CapsuleTracker(caps[0][0], caps[0][1], box)
+        lengths, areas, inside = [], [], []
+        done = 0
+        while done < p.quiescent_average:
+            n = min(p.sample_every, p.quiescent_average - done)
+            _run(e, n, "quiescent average")
+            done += n
+            beads, _ = track.sample(e)
+            lengths.append(np.linalg.norm(np.roll(beads, -1, axis=0) - beads, axis=1))
+            x, y = beads[:, 0], beads[:, 1]
+            areas.append(0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+            if len(lengths) % 50 == 1:
+                inside.append(fluid_inside(e, beads, box))
+        lengths = np.array(lengths)
+        out = {
+            "l0_q": float(lengths.mean()),
+            "bond_std": float(lengths.std()),
+            "area_q": float(np.mean(areas)),
+            "area_series": np.array(areas),
+            "mean_bond_series": lengths.mean(axis=1),
+            "n_inside": np.array(inside),
+            "spring_rest": qcfg.capsule.rest_length(),
+            "A0": qcfg.capsule.reference_area(),
+        }
+        atomic_savez(path, **out)
+        return out
+
+
+# -------------------------------------------------------------------- 2. flow development
+def developed_flow(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[str, Any]:
+    """The developed fluid-only flow of the channel (state, fields, flux history; cached)."""
+    p = cfg.protocol
+    key = _hash(
+        {
+            k: getattr(cfg, k).model_dump(by_alias=True)
+            for k in ("system", "fluid", "wall", "channel", "integrator", "flow")
+        }
+        | {
+            "window": p.develop_window,
+            "tol": p.develop_tolerance,
+            "min": p.develop_min_windows,
+            "max": p.develop_max_windows,
+            "seed": p.develop_seed,
+            "field_bin": cfg.run.field_bin,
+            "soft": [cfg.run.soft_start_steps, cfg.run.soft_start_dt_factor],
+        }
+    )
+    path = cache / f"flow_{key}.npz"
+    with _locked(cache / f".flow_{key}.lock"):
+        if path.exists():
+            with np.load(path) as z:
+                return {k: z[k] for k in z.files}
+        st = initial_state(cfg, p.develop_seed)
+        model = cfg.engine_model(p.develop_seed)
+        model["body_force"] = [0.0, 0.0]
+        e = _engine(model, st, 0, threads)
+        _soft_start(e, cfg)
+        e.set_body_force(cfg.flow.body_force, cfg.flow.body_force_y)
+        nx = max(1, round(cfg.channel.length / cfg.run.field_bin))
+        ny = max(1, round(cfg.channel.height / cfg.run.field_bin))
+        e.enable_fields(nx, ny, max(1, cfg.run.fields_every))
+        flux, steady = [], False
+        samples = max(1, p.develop_window // 100)
+        for w in range(p.develop_max_windows):
+            e.reset_fields()
+            acc = 0.0
+            for _ in range(samples):
+                _run(e, p.develop_window // samples, "flow development")
+                t = e.thermo()
+                acc += t["px"] / (cfg.system.mass * t["n"])
+            flux.append(acc / samples)
+            if w + 1 >= max(2, p.develop_min_windows):
+                change = abs(flux[-1] - flux[-2]) / max(abs(flux[-1]), 1e-12)
+                if change < p.develop_tolerance:
+                    steady = True
+                    break
+        f = e.fields()
+        sums = np.asarray(f["sums"]).reshape(f["n_kinds"], 7, f["nx"], f["ny"])
+        s, ch = cfg.system, cfg.channel
+        means = field_means(sums, int(f["samples"]), ch.length, ch.height, s.mass, s.inertia)
+        snap = e.snapshot()
+        out = {
+            **{
+                k: snap[k]
+                for k in ("x", "y", "vx", "vy", "spin", "fx", "fy", "torque", "id", "kind")
+            },
+            "engine_step": e.step,
+            "flux_history": np.array(flux),
+            "steady": steady,
+            "crossings": int(e.thermo()["wall_crossings"]),
+            "field_sums": sums,
+            "field_samples": int(f["samples"]),
+            **{f"field_{k}": v for k, v in means.items()},
+        }
+        atomic_savez(path, **out)
+        return out
+
+
+# ------------------------------------------------------------------------------ 3+4. transit
+def _same_config(a: RunConfig, b: RunConfig) -> bool:
+    da, db = a.model_dump(by_alias=True), b.model_dump(by_alias=True)
+    for d in (da, db):
+        d["run"].pop("threads", None)
+        d["run"].pop("seed", None)
+    return da == db
+
+
+def run_transit(
+    cfg: RunConfig,
+    out_dir: str | Path,
+    *,
+    seed: int,
+    progress: bool = False,
+    flow_cache: str | Path | None = None,
+) -> dict[str, Any]:
+    """Runs (or resumes, or returns the finished) transit of one capsule into ``out_dir``.
+
+    Returns the summary (also ``summary.json``). ``flow_cache`` holds the shared quiescent
+    references and developed flows (default: ``out_dir/cache``).
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if not cfg.capsule.enabled:
+        cfg = parse_config(
+            dict(
+                cfg.model_dump(by_alias=True), capsule=dict(cfg.capsule.model_dump(), enabled=True)
+            )
+        )
+    cfg = cfg.with_overrides(seed=seed)
+    cache = Path(flow_cache) if flow_cache is not None else out / "cache"
+    summary_path = out / "summary.json"
+    if (out / "config.toml").exists():
+        saved = load_config(out / "config.toml")
+        if not _same_config(saved, cfg):
+            raise SimulationError(
+                f"{out} holds a transit of another configuration; use a new folder"
+            )
+        if summary_path.exists():
+            summary = json.loads(summary_path.read_text())
+            if summary.get("status") == "complete":
+                return summary
+    dump_config(cfg, out / "config.toml")
+    threads = cfg.run.threads
+    t_start = time.perf_counter()
+    q = quiescent_reference(cfg, cache, threads)
+    atomic_savez(out / "quiescent.npz", **q)
+    flow = developed_flow(cfg, cache, threads)
+    atomic_savez(
+        out / "flow_fields.npz",
+        **{
+            k: flow[f"field_{k}"]
+            for k in ("x", "y", "density", "vx", "vy", "temp_x", "temp_y", "spin", "temp_spin")
+        },
+        flux_history=flow["flux_history"],
+        steady=flow["steady"],
+    )
+    warnings = []
+    if not bool(flow["steady"]):
+        warnings.append(
+            "flow development did not reach the steadiness criterion "
+            f"({len(flow['flux_history'])} windows)"
+        )
+    ckpt = out / "transit_checkpoint.npz"
+    lx = cfg.channel.length
+    fluid_state = {k: flow[k] for k in ("x", "y", "vx", "vy", "spin", "id", "kind")}
+    state, caps = add_capsules(cfg, fluid_state, cfg.capsule.centres, velocity_field=True)
+    model = cfg.engine_model_with_capsules(seed, caps)
+    records: dict[str, list[Any]] = {
+        "time": [],
+        "step": [],
+        "beads": [],
+        "centre": [],
+        "n_inside": [],
+    }
+    wall_time = 0.0
+    if ckpt.exists():
+        with np.load(ckpt) as z:
+            st = {
+                k: z[k] for k in ("x", "y", "vx", "vy", "spin", "fx", "fy", "torque", "id", "kind")
+            }
+            start_step = int(z["engine_step"])
+            for k in records:
+                records[k] = list(z[k])
+            shift, last = float(z["shift"]), float(z["last_cx"])
+            t0_step = int(z["t0_step"])
+            wall_time = float(z["wall_time"])
+        e = _engine(model, st, start_step, threads, forces=True)
+        track = CapsuleTracker(caps[0][0], caps[0][1], lx)
+        track.shift, track.last_cx = shift, last
+    else:
+        e = _engine(model, state, int(flow["engine_step"]), threads)
+        t0_step = e.step
+        track = CapsuleTracker(caps[0][0], caps[0][1], lx)
+    p = cfg.protocol
+    x_start = float(cfg.capsule.centres[0][0])
+    bar = _bar(progress, p.target_x - x_start)
+    status = "complete"
+    last_ckpt = time.perf_counter()
+
+    def save_checkpoint() -> None:
+        snap = e.snapshot()
+        atomic_savez(
+            ckpt,
+            **{
+                k: snap[k]
+                for k in ("x", "y", "vx", "vy", "spin", "fx", "fy", "torque", "id", "kind")
+            },
+            engine_step=e.step,
+            shift=track.shift,
+            last_cx=track.last_cx,
+            t0_step=t0_step,
+            wall_time=wall_time,
+            **{k: np.array(v) for k, v in records.items()},
+        )
+
+    try:
+        with bar:
+            if not records["step"]:
+                beads, centre = track.sample(e)
+                _record(records, e, t0_step, cfg, beads, centre, lx)
+            while True:
+                cx = polygon_centroid(np.asarray(records["beads"][-1]))[0]
+                bar.update(cx - x_start)
+                _write_progress(out, (cx - x_start) / (p.target_x - x_start))
+                if cx >= p.target_x:
+                    break
+                if e.step - t0_step >= p.max_transit_steps:
+                    status = "incomplete"
+                    warnings.append(
+                        f"the capsule did not reach x = {p.target_x} within "
+                        f"{p.max_transit_steps} steps (centroid at {cx:.1f})"
+                    )
+                    break
+                t0 = time.perf_counter()
+                _run(e, p.sample_every, "transit")
+                wall_time += time.perf_counter() - t0
+                beads, centre = track.sample(e)
+                _record(records, e, t0_step, cfg, beads, centre, lx)
+                if (e.step - t0_step) % cfg.run.checkpoint_every < p.sample_every or (
+                    time.perf_counter() - last_ckpt > 120
+                ):
+                    save_checkpoint()
+                    last_ckpt = time.perf_counter()
+    except KeyboardInterrupt:
+        save_checkpoint()
+        raise
+    except SimulationError as exc:
+        write_json(
+            summary_path,
+            {"status": "failed", "error": str(exc), "seed": seed, "provenance": provenance()},
+        )
+        raise
+    save_checkpoint()
+    beads = np.array(records["beads"])
+    ch = cfg.channel
+    walls = geometry.wall_polylines(ch)
+    a0 = cfg.capsule.reference_area()
+    x, y = beads[..., 0], beads[..., 1]
+    areas = 0.5 * np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1)
+    atomic_savez(
+        out / "capsule.npz",
+        time=np.array(records["time"]),
+        step=np.array(records["step"]),
+        beads=beads,
+        centre=np.array(records["centre"]),
+        n_inside=np.array(records["n_inside"]),
+        l0_q=q["l0_q"],
+        area_q=q["area_q"],
+        R0=cfg.capsule.radius,
+        A0=a0,
+        lx=ch.length,
+        ly=ch.height,
+        constriction_width=ch.constriction_width if ch.kind == "constriction" else np.nan,
+        body_force=cfg.flow.body_force,
+        regions=regions(cfg),
+        wall_bottom=walls[0].points if walls else np.zeros((0, 2)),
+        wall_top=walls[1].points if len(walls) > 1 else np.zeros((0, 2)),
+        dt=cfg.integrator.dt,
+    )
+    thermo = e.thermo()
+    n_steps = e.step - t0_step
+    rate = thermo["wall_crossings"] / max(e.n * max(n_steps, 1), 1)
+    if rate > 1e-6:
+        warnings.append(f"wall crossings: {rate:.2e} per particle-step exceeds 1e-6")
+    summary = {
+        "status": status,
+        "seed": seed,
+        "l0_q": q["l0_q"],
+        "quiescent_bond_vs_spring_rest": q["l0_q"] / q["spring_rest"] - 1.0,
+        "quiescent_area_vs_A0": q["area_q"] / q["A0"] - 1.0,
+        "n_particles": int(e.n),
+        "frames": len(records["step"]),
+        "transit_steps": int(n_steps),
+        "transit_time": float(n_steps * cfg.integrator.dt),
+        "area_drift_max": float(np.max(np.abs(areas / q["area_q"] - 1.0))),
+        "wall_crossings_per_particle_step": rate,
+        "flow_steady": bool(flow["steady"]),
+        "flux_history": [float(v) for v in flow["flux_history"]],
+        "wall_time_s": wall_time,
+        "total_wall_time_s": time.perf_counter() - t_start,
+        "warnings": warnings,
+        "config": cfg.model_dump(by_alias=True),
+        "provenance": provenance(),
+    }
+    write_json(summary_path, summary)
+    _write_progress(out, 1.0)
+    return summary
+
+
+def _record(
+    records: dict[str, list[Any]],
+    e: Any,
+    t0_step: int,
+    cfg: RunConfig,
+    beads: np.ndarray,
+    centre: np.ndarray,
+    lx: float,
+) -> None:
+    records["time"].append((e.step - t0_step) * cfg.integrator.dt)
+    records["step"].append(e.step - t0_step)
+    records["beads"].append(beads)
+    records["centre"].append(centre)
+    every = max(1, 200 // cfg.protocol.sample_every)
+    n = fluid_inside(e, beads, lx) if len(records["step"]) % every == 1 else -1
+    records["n_inside"].append(n)
+
+
+def _write_progress(out: Path, fraction: float) -> None:
+    tmp = out / ".progress.json.tmp"
+    tmp.write_text(
+        json.dumps({"fraction": float(min(max(fraction, 0.0), 1.0)), "time": time.time()})
+    )
+    os.replace(tmp, out / "progress.json")
+
+
+class _bar:
+    """Progress in capsule position (rich), with ETA."""
+
+    def __init__(self, enabled: bool, total: float):
+        self.enabled = enabled
+        if enabled:
+            from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
+
+            self.p = Progress(
+                TextColumn("[bold]transit[/] centroid"),
+                BarColumn(),
+                TextColumn("{task.completed:.1f}/{task.total:.1f} rc"),
+                TextColumn("ETA"),
+                TimeRemainingColumn(),
+            )
+            self.task = self.p.add_task("transit", total=total)
+
+    def __enter__(self):
+        if self.enabled:
+            self.p.__enter__()
+        return self
+
+    def __exit__(self, *exc):
+        if self.enabled:
+            self.p.__exit__(*exc)
+        return False
+
+    def update(self, done: float) -> None:
+        if self.enabled:
+            self.p.update(self.task, completed=max(done, 0.0))
