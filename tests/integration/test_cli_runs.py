@@ -295,7 +295,17 @@ def test_config_toml_is_resolved_with_seed(base_run: Path) -> None:
     """config.toml holds every section with every default filled in, and the seed given on the
     command line; it validates back to the same configuration."""
     raw = tomllib.loads((base_run / "config.toml").read_text())
-    assert set(raw) == {"system", "fluid", "wall", "channel", "integrator", "flow", "run"}
+    assert set(raw) == {
+        "system",
+        "fluid",
+        "wall",
+        "channel",
+        "integrator",
+        "flow",
+        "run",
+        "capsule",
+        "protocol",
+    }
     assert raw["run"]["seed"] == 7
     assert raw["system"]["kbt"] == 0.1
     assert raw["integrator"]["dt"] == 0.005
