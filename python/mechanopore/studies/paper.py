@@ -13,7 +13,8 @@ from developing the same flow twice).
 
 ``quick`` is the same study on a channel scaled by 0.4 (120 × 16, W = 3.2, 4.8, 6.4, a capsule of
 diameter 9.6 with 32 beads, so the bead spacing stays ≈ 0.94 rc), with a stronger body force and
-short protocol phases: minutes, not hours, and qualitative only.
+short protocol phases, and a transit from just upstream of the converging section until the
+capsule has left the constriction: minutes, not hours, and qualitative only.
 """
 
 from __future__ import annotations
@@ -89,13 +90,14 @@ def study_runs(quick: bool = False, seeds: int = 3) -> list[StudyRun]:
     else:
         scale, beads = 1.0, 80
         widths, straight, check, f_con = PAPER_WIDTHS, PAPER_STRAIGHT, PAPER_CHECK, 0.06
+        start_x = 35.0
         protocol, run = {}, {"threads": 1}
     height = 40.0 * scale
     capsule = {
         "enabled": True,
         "diameter": 24.0 * scale,
         "beads": beads,
-        "centres": [[35.0 * scale, height / 2]],
+        "centres": [[start_x, height / 2]],
     }
     runs: list[StudyRun] = []
 

@@ -259,16 +259,20 @@ def quiescent_reference(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[s
         _soft_start(e, qcfg)
         _run(e, p.quiescent_equilibrate, "quiescent equilibration")
         track = CapsuleTracker(caps[0][0], caps[0][1], box)
-        lengths, areas, inside = [], [], []
+        lengths, areas, inside, iso, radial = [], [], [], [], []
         done = 0
         while done < p.quiescent_average:
             n = min(p.sample_every, p.quiescent_average - done)
             _run(e, n, "quiescent average")
             done += n
-            beads, _ = track.sample(e)
-            lengths.append(np.linalg.norm(np.roll(beads, -1, axis=0) - beads, axis=1))
+            beads, centre = track.sample(e)
+            bonds = np.linalg.norm(np.roll(beads, -1, axis=0) - beads, axis=1)
+            lengths.append(bonds)
             x, y = beads[:, 0], beads[:, 1]
-            areas.append(0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+            area = 0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)
+            areas.append(area)
+            iso.append(4.0 * np.pi * area / bonds.sum() ** 2)
+            radial.append(np.linalg.norm(beads - centre, axis=1).std())
             if len(lengths) % 50 == 1:
                 inside.append(fluid_inside(e, beads, box))
         lengths = np.array(lengths)
