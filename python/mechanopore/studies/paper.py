@@ -75,7 +75,10 @@ def study_runs(quick: bool = False, seeds: int = 3) -> list[StudyRun]:
     if quick:
         scale, beads = 0.4, 32
         widths = tuple(round(w * scale, 3) for w in PAPER_WIDTHS)
-        straight, check, f_con = (0.1, 0.5), 0.2, 0.5
+        straight, check, f_con = (0.1, 0.5), 0.2, 0.2
+        # start just upstream of the converging section, stop once the capsule has left the
+        # constriction: the part of the transit the strain figures are about
+        start_x, target_x = 22.0, 71.0
         protocol = {
             "quiescent_box": 20.0,
             "quiescent_equilibrate": 1000,
@@ -83,7 +86,7 @@ def study_runs(quick: bool = False, seeds: int = 3) -> list[StudyRun]:
             "develop_window": 2000,
             "develop_min_windows": 2,
             "develop_max_windows": 3,
-            "target_x": 92.0,
+            "target_x": target_x,
             "max_transit_steps": 60000,
         }
         run = {"soft_start_steps": 500, "checkpoint_every": 5000, "threads": 1}
