@@ -149,6 +149,77 @@ def study(
 
 
 @app.command()
+def sweep(
+    sweep_file: Path = typer.Argument(..., help="Sweep definition (TOML)."),
+    out_dir: Path = typer.Option(..., "--out", help="Sweep folder (resumable)."),
+    jobs: int = typer.Option(
+        1, "--jobs", min=1, help="Local worker processes (or cluster workers with --cluster)."
+    ),
+    scheduler: str | None = typer.Option(
+        None, "--scheduler", help="Dask scheduler address, e.g. tcp://host:8786."
+    ),
+    cluster: str | None = typer.Option(
+        None,
+        "--cluster",
+        help="Start a Dask cluster: slurm, pbs, sge, lsf, htcondor (dask-jobqueue) or local.",
+    ),
+    threads_per_run: int = typer.Option(1, "--threads-per-run", min=1, help="Engine threads."),
+    progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress display."),
+) -> None:
+    """Run a parameter sweep: every point and seed in its own folder, rows gathered as they
+    finish into results.csv; a rerun skips finished runs."""
+    from mechanopore.studies.sweep import SweepConfigError, SweepError, run_sweep
+
+    if scheduler and (cluster or jobs != 1):
+        err.print("[bold red]error[/]: --scheduler excludes --cluster and --jobs")
+        raise typer.Exit(2)
+    try:
+        res = run_sweep(
+            sweep_file,
+            out_dir,
+            jobs=jobs,
+            scheduler=scheduler,
+            cluster=cluster,
+            progress=progress,
+            threads_per_run=threads_per_run,
+        )
+    except SweepConfigError as exc:
+        err.print(f"[bold red]error in sweep[/]\n{exc}", highlight=False)
+        raise typer.Exit(2) from None
+    except SweepError as exc:
+        err.print(f"[bold red]error[/]: {exc}", highlight=False)
+        raise typer.Exit(2) from None
+    out.print(res.summary(), highlight=False)
+    out.print(f"results: {res.results_csv}; report: mechanopore report {out_dir}")
+    if res.interrupted:
+        raise typer.Exit(130)
+    if res.failed:
+        raise typer.Exit(1)
+
+
+@app.command()
+def report(
+    folder: Path = typer.Argument(..., help="A sweep folder or a study folder."),
+    max_strain: float | None = typer.Option(
+        None, "--max-strain", help="Viability limit on the maximum strain (fraction, e.g. 0.2)."
+    ),
+) -> None:
+    """Write the HTML report of a sweep (curves, bands, best width) or of a study."""
+    if (folder / "sweep.json").exists():
+        from mechanopore.studies.sweep_report import build_sweep_report
+
+        path = build_sweep_report(folder, max_strain=max_strain)
+    elif (folder / "study.json").exists():
+        from mechanopore.report import build_report
+
+        path = build_report(folder)
+    else:
+        err.print(f"[bold red]error[/]: {folder} holds no sweep.json or study.json")
+        raise typer.Exit(2)
+    out.print(f"report: {path}")
+
+
+@app.command()
 def check(config: Path = typer.Argument(..., help="Run configuration (TOML).")) -> None:
     """Validate a configuration and print the resolved values."""
     import tomli_w

@@ -1,0 +1,74 @@
+"""A cheap stand-in for ``run_transit`` and ``transit_metrics``, for the sweep tests.
+
+``run(cfg, out_dir, *, seed, progress, flow_cache)`` writes ``result.json`` and
+``summary.json`` into ``out_dir`` with metrics that are smooth functions of the constriction
+width W and the seed (the integrated pore density peaks at W = 12, the peak strain falls with
+W), and appends one line per call to ``out_dir/calls.log`` (so tests can count invocations).
+Like the real runner it is resumable: on a folder with a complete summary it returns it
+without recomputing.
+
+It is steered by ``fake_control.json`` in the sweep folder (``out_dir/../..``):
+``{"sleep": seconds, "fail_widths": [W, ...]}``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+
+def _control(out_dir: Path) -> dict[str, Any]:
+    path = out_dir.parent.parent / "fake_control.json"
+    return json.loads(path.read_text()) if path.is_file() else {}
+
+
+def fake_metrics(width: float, seed: int) -> dict[str, Any]:
+    return {
+        "peak_max_strain": 0.05 + 2.4 / width + 0.01 * (seed - 2),
+        "avg_positive_strain_entry": 0.01 * width + 0.001 * seed,
+        "peak_pore_density": 60.0 - abs(width - 12.0) + 0.5 * seed,
+        "integrated_pore_density": 100.0 - (width - 12.0) ** 2 + seed,
+        "exit_shape": "bullet" if width < 12 else "ellipse",
+    }
+
+
+def run(cfg, out_dir, *, seed, progress=False, flow_cache=None):
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with open(out_dir / "calls.log", "a") as fh:
+        fh.write(f"{os.getpid()} {time.time():.3f}\n")
+    summary_path = out_dir / "summary.json"
+    if summary_path.is_file():
+        summary = json.loads(summary_path.read_text())
+        if summary.get("status") == "complete":
+            return summary
+    ctl = _control(out_dir)
+    time.sleep(float(ctl.get("sleep", 0.0)))
+    width = cfg.channel.constriction_width
+    if width in ctl.get("fail_widths", []):
+        raise RuntimeError(f"fake failure at W = {width:g}")
+    result = {"width": width, "seed": seed, "metrics": fake_metrics(width, seed)}
+    (out_dir / "result.json").write_text(json.dumps(result))
+    summary = {
+        "status": "complete",
+        "seed": seed,
+        "threads": cfg.run.threads,
+        "config_seed": cfg.run.seed,
+        "rayon_threads": os.environ.get("RAYON_NUM_THREADS"),
+        "progress": progress,
+        "flow_cache": None if flow_cache is None else str(flow_cache),
+        "pid": os.getpid(),
+    }
+    summary_path.write_text(json.dumps(summary))
+    return summary
+
+
+def load(folder):
+    return json.loads((Path(folder) / "result.json").read_text())
+
+
+def metrics(run_data):
+    return dict(run_data["metrics"])

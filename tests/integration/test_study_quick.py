@@ -1,0 +1,115 @@
+"""End to end: ``mechanopore study paper --quick`` (the small version of the paper's study).
+
+Runs the whole pipeline once (about 2–4 minutes on 2 cores): quiescent references, developed
+flows, the constriction series (W = 3.2, 4.8, 6.4 on the 0.4-scaled channel, one seed) and the
+straight series, then the report. Checks that the outputs exist and that the numbers are sane.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mechanopore.analysis import strain as S
+
+pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")
+
+
+@pytest.fixture(scope="module")
+def quick_study(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("quick") / "study"
+    cmd = [
+        sys.executable,
+        "-m",
+        "mechanopore.cli",
+        "study",
+        "paper",
+        "--quick",
+        "--jobs",
+        "2",
+        "--out",
+        str(out),
+        "--no-progress",
+    ]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=1500)
+    assert "Traceback" not in proc.stderr, proc.stderr[-3000:]
+    # exit 0, or 1 when a run failed (then the report still exists and says so)
+    assert proc.returncode in (0, 1), proc.stderr[-3000:]
+    return out
+
+
+def _runs(study: Path) -> list[dict]:
+    return json.loads((study / "study.json").read_text())["runs"]
+
+
+def test_report_and_files_exist(quick_study):
+    """report.html, figures, tables and the claims table are written."""
+    rep = quick_study / "report"
+    html = (rep / "report.html").read_text()
+    assert "<html" in html.lower() and len(html) > 20_000
+    pngs = list((rep / "figures").glob("*.png"))
+    assert len(pngs) >= 8, [p.name for p in pngs]
+    assert all(p.stat().st_size > 5_000 for p in pngs)
+    assert list((rep / "tables").glob("*.csv"))
+    claims = json.loads((rep / "claims.json").read_text())
+    assert len(claims) >= 8
+    verdicts = {c["verdict"] for c in claims}
+    assert verdicts <= {"holds", "does not hold", "inconclusive"}, verdicts
+
+
+def test_all_runs_recorded(quick_study):
+    """Every run of the study has a final status; none failed."""
+    runs = _runs(quick_study)
+    assert len(runs) == 6
+    assert all(r["status"] in ("complete", "incomplete") for r in runs), runs
+
+
+def test_capsule_passes_the_constriction(quick_study):
+    """The capsule passes the two wider constrictions (centroid beyond the constriction's end);
+    the narrowest (W = D/3) either passes or is recorded as incomplete."""
+    for r in _runs(quick_study):
+        if r["series"] != "constriction":
+            continue
+        z = np.load(quick_study / r["folder"] / "capsule.npz")
+        cx = S.area_centroid(z["beads"])[..., 0]
+        end = float(z["regions"][3])
+        if r["params"]["constriction_width"] >= 4.8:
+            assert r["status"] == "complete" and cx[-1] > end, (r["name"], cx[-1], end)
+        elif r["status"] == "complete":
+            assert cx[-1] > end
+
+
+def test_quality_bounds(quick_study):
+    """Area drift below 60 % (the n_A = 1 area term lets a squeezed capsule lose interior
+    fluid, about 40–50 % here; a collapsed membrane would go beyond), wall crossings below
+    5e-5 per particle-step (the quick channel's pressure drop is harsher than the paper's; the
+    1e-6 limit of T-18 holds in the paper's straight channel), and none in the straight runs."""
+    for r in _runs(quick_study):
+        s = json.loads((quick_study / r["folder"] / "summary.json").read_text())
+        assert s["area_drift_max"] < 0.6, (r["name"], s["area_drift_max"])
+        assert s["wall_crossings_per_particle_step"] < 5e-5, r["name"]
+        if r["series"] == "straight":
+            assert s["wall_crossings_per_particle_step"] < 1e-6, r["name"]
+
+
+def test_strain_signs(quick_study):
+    """At the constriction entry the membrane is stretched at top and bottom (wall shear and
+    squeeze) and compressed at the rear, for the middle width (front-anchored bonds, 2-rc
+    window)."""
+    run = next(r for r in _runs(quick_study) if r["params"]["constriction_width"] == 4.8)
+    z = np.load(quick_study / run["folder"] / "capsule.npz")
+    beads, l0 = z["beads"], float(z["l0_q"])
+    res = S.windowed_strain(beads, l0, S.area_centroid(beads)[..., 0], window=2.0, anchor="angle")
+    j = int(np.argmin(abs(res.centres - float(z["regions"][2]))))
+    eps = res.strain[j]
+    nc, q = eps.size, eps.size // 8
+    top = eps[nc // 4 - q : nc // 4 + q].mean()
+    bottom = eps[3 * nc // 4 - q : 3 * nc // 4 + q].mean()
+    rear = eps[nc // 2 - q : nc // 2 + q].mean()
+    assert top > 0 and bottom > 0, (top, bottom)
+    assert rear < 0, rear
