@@ -9,7 +9,9 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.deps-stamp
 DEPS   := "maturin>=1.7,<2" "numpy>=1.24" "scipy>=1.10" "matplotlib>=3.7" "pydantic>=2.5,<3" \
-          "tomli-w>=1.0" "typer>=0.12" "rich>=13" "gsd>=3" "pandas>=2" "pytest>=7" "ruff>=0.4"
+          "tomli-w>=1.0" "typer>=0.12" "rich>=13" "gsd>=3" "pandas>=2" "pytest>=7" "ruff>=0.4" \
+          "imageio>=2.30" "imageio-ffmpeg>=0.4.9" \
+          "dask[distributed]>=2024.1"
 
 .PHONY: setup build study test validate bench fmt lint clean
 
