@@ -94,7 +94,9 @@ def study_runs(quick: bool = False, seeds: int = 3) -> list[StudyRun]:
         scale, beads = 1.0, 80
         widths, straight, check, f_con = PAPER_WIDTHS, PAPER_STRAIGHT, PAPER_CHECK, 0.06
         start_x = 35.0
-        protocol, run = {}, {"threads": 1}
+        # at most 6 development windows of 100 tau each (the flux history and whether it met
+        # the 2 %-per-100-tau criterion are reported per run)
+        protocol, run = {"develop_max_windows": 6}, {"threads": 1}
     height = 40.0 * scale
     capsule = {
         "enabled": True,
