@@ -34,6 +34,7 @@ from mechanopore import _core, geometry
 from mechanopore.analysis.fields import field_means
 from mechanopore.config import ConfigError, RunConfig, dump_config, load_config
 from mechanopore.io.atomic import atomic_savez, atomic_write_text, write_json
+from mechanopore.io.progress import ProgressBar
 from mechanopore.io.provenance import provenance
 from mechanopore.io.trajectory import TrajectoryWriter, truncate_after
 
@@ -413,7 +414,13 @@ class Simulation:
         """Runs to ``run.steps`` production steps (Ctrl-C stops cleanly with a checkpoint) and
         returns the summary (also written to ``summary.json``)."""
         r = self.cfg.run
-        bar = _Progress(self.progress, r.steps, self.step, int(self.engine.n))
+        bar = ProgressBar(
+            self.progress,
+            r.steps,
+            f"[bold]FDPD[/] N={int(self.engine.n)}",
+            "{task.completed:.0f}/{task.total:.0f} steps",
+            completed=self.step,
+        )
         status = "complete"
         try:
             with _sigint_flag() as interrupted, bar:
@@ -453,44 +460,3 @@ class Simulation:
             )
         self._checkpoint()
         return self._summary(status)
-
-
-class _Progress:
-    """A rich progress bar with ETA (prints only the final state when not on a terminal)."""
-
-    def __init__(self, enabled: bool, total: int, done: int, n: int):
-        self.enabled = enabled and total > 0
-        if self.enabled:
-            from rich.progress import (
-                BarColumn,
-                MofNCompleteColumn,
-                Progress,
-                TextColumn,
-                TimeElapsedColumn,
-                TimeRemainingColumn,
-            )
-
-            self.p = Progress(
-                TextColumn(f"[bold]FDPD[/] N={n}"),
-                BarColumn(),
-                MofNCompleteColumn(),
-                TextColumn("steps"),
-                TimeElapsedColumn(),
-                TextColumn("ETA"),
-                TimeRemainingColumn(),
-            )
-            self.task = self.p.add_task("run", total=total, completed=done)
-
-    def __enter__(self):
-        if self.enabled:
-            self.p.__enter__()
-        return self
-
-    def __exit__(self, *exc):
-        if self.enabled:
-            self.p.__exit__(*exc)
-        return False
-
-    def update(self, done: int) -> None:
-        if self.enabled:
-            self.p.update(self.task, completed=done)

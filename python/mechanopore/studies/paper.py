@@ -29,6 +29,7 @@ from typing import Any
 
 from mechanopore.config import parse_config
 from mechanopore.io.atomic import write_json
+from mechanopore.io.progress import ProgressBar
 from mechanopore.io.provenance import provenance
 
 PAPER_WIDTHS = (8.0, 12.0, 16.0)
@@ -207,7 +208,7 @@ def run_study(
                 r = pending.pop(fut)
                 status[r.name] = fut.result()
                 write_index()
-            bar.update()
+            bar.refresh()
     write_index()
     result = {
         "study_dir": str(out),
@@ -222,44 +223,26 @@ def run_study(
     return result
 
 
-class _StudyProgress:
+class _StudyProgress(ProgressBar):
     """One progress display across all runs: each run's fraction from its progress.json."""
 
     def __init__(
         self, enabled: bool, out: Path, names: list[str], status: dict[str, dict[str, Any]]
     ):
-        self.enabled, self.out, self.names, self.status = enabled, out, names, status
-        if enabled:
-            from rich.progress import (
-                BarColumn,
-                Progress,
-                TextColumn,
-                TimeElapsedColumn,
-                TimeRemainingColumn,
-            )
+        super().__init__(
+            enabled,
+            float(len(names)),
+            "[bold]study[/] {task.fields[info]}",
+            "{task.percentage:>5.1f} %",
+            info="",
+        )
+        self.out, self.names, self.status = out, names, status
 
-            self.p = Progress(
-                TextColumn("[bold]study[/] {task.fields[info]}"),
-                BarColumn(),
-                TextColumn("{task.percentage:>5.1f} %"),
-                TimeElapsedColumn(),
-                TextColumn("ETA"),
-                TimeRemainingColumn(),
-            )
-            self.task = self.p.add_task("study", total=float(len(names)), info="")
+    def __exit__(self, *exc: Any) -> bool:
+        self.refresh()
+        return super().__exit__(*exc)
 
-    def __enter__(self):
-        if self.enabled:
-            self.p.__enter__()
-        return self
-
-    def __exit__(self, *exc):
-        if self.enabled:
-            self.update()
-            self.p.__exit__(*exc)
-        return False
-
-    def update(self) -> None:
+    def refresh(self) -> None:
         if not self.enabled:
             return
         total = 0.0
@@ -275,6 +258,4 @@ class _StudyProgress:
                 pass
         done = sum(1 for s in self.status.values() if s["status"] == "complete")
         failed = sum(1 for s in self.status.values() if s["status"] == "failed")
-        self.p.update(
-            self.task, completed=total, info=f"{done}/{len(self.names)} done, {failed} failed"
-        )
+        self.update(total, info=f"{done}/{len(self.names)} done, {failed} failed")

@@ -40,6 +40,7 @@ from mechanopore import _core, geometry
 from mechanopore.analysis.fields import field_means
 from mechanopore.config import RunConfig, dump_config, load_config, parse_config
 from mechanopore.io.atomic import atomic_savez, write_json
+from mechanopore.io.progress import ProgressBar
 from mechanopore.io.provenance import provenance
 from mechanopore.simulation import SimulationError, initial_state
 
@@ -457,7 +458,12 @@ def run_transit(
         track = CapsuleTracker(caps[0][0], caps[0][1], lx)
     p = cfg.protocol
     x_start = float(cfg.capsule.centres[0][0])
-    bar = _bar(progress, p.target_x - x_start)
+    bar = ProgressBar(
+        progress,
+        p.target_x - x_start,
+        "[bold]transit[/] centroid",
+        "{task.completed:.1f}/{task.total:.1f} rc",
+    )
     status = "complete"
     last_ckpt = time.perf_counter()
 
@@ -595,35 +601,3 @@ def _write_progress(out: Path, fraction: float) -> None:
         json.dumps({"fraction": float(min(max(fraction, 0.0), 1.0)), "time": time.time()})
     )
     os.replace(tmp, out / "progress.json")
-
-
-class _bar:
-    """Progress in capsule position (rich), with ETA."""
-
-    def __init__(self, enabled: bool, total: float):
-        self.enabled = enabled
-        if enabled:
-            from rich.progress import BarColumn, Progress, TextColumn, TimeRemainingColumn
-
-            self.p = Progress(
-                TextColumn("[bold]transit[/] centroid"),
-                BarColumn(),
-                TextColumn("{task.completed:.1f}/{task.total:.1f} rc"),
-                TextColumn("ETA"),
-                TimeRemainingColumn(),
-            )
-            self.task = self.p.add_task("transit", total=total)
-
-    def __enter__(self):
-        if self.enabled:
-            self.p.__enter__()
-        return self
-
-    def __exit__(self, *exc):
-        if self.enabled:
-            self.p.__exit__(*exc)
-        return False
-
-    def update(self, done: float) -> None:
-        if self.enabled:
-            self.p.update(self.task, completed=max(done, 0.0))
