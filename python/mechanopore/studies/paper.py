@@ -125,11 +125,14 @@ def study_runs(quick: bool = False, seeds: int = 3) -> list[StudyRun]:
             )
         )
 
-    for w in widths:
-        for s in range(1, seeds + 1):
+    # seeds outer, so that parallel workers develop different channels' flows at the same time
+    # (runs of one channel wait for its shared developed flow)
+    for s in range(1, seeds + 1):
+        for w in widths:
             add(f"W{w:g}_s{s}", "constriction", w, f_con, s)
-    for f in sorted(set(straight) | {check}):
-        add(f"straight_f{f:g}_s1", "straight", None, f, 1)
+        if s == 1:
+            for f in sorted(set(straight) | {check}):
+                add(f"straight_f{f:g}_s1", "straight", None, f, 1)
     return runs
 
 
