@@ -1,5 +1,6 @@
 # mechanopore — every target sets up what it needs (idempotent; nothing installed by hand).
-#   make study     virtual environment + release build + the main job
+#   make study     virtual environment + release build + the paper's study and its report
+#   make example   the default example: developed Poiseuille flow in the straight 300 x 40 channel
 #   make test      the same set-up, then rustfmt, clippy, ruff, cargo test and pytest
 #   make validate  the long physics validation runs (pytest -m validation)
 #   make bench     engine vs LAMMPS benchmark (bench/RESULTS.md)
@@ -13,7 +14,7 @@ DEPS   := "maturin>=1.7,<2" "numpy>=1.24" "scipy>=1.10" "matplotlib>=3.7" "pydan
           "imageio>=2.30" "imageio-ffmpeg>=0.4.9" \
           "dask[distributed]>=2024.1"
 
-.PHONY: setup build study test validate bench fmt lint clean
+.PHONY: setup build study example test validate bench fmt lint clean
 
 $(STAMP): Makefile pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -27,6 +28,10 @@ build: setup
 	$(VENV)/bin/maturin develop --release -q
 
 study: build
+	$(VENV)/bin/mechanopore study paper --out study --jobs 2
+	@echo "report: study/report/report.html"
+
+example: build
 	$(VENV)/bin/mechanopore run examples/poiseuille.toml --out runs/poiseuille --no-progress
 	@echo "outputs: runs/poiseuille (thermo.csv, fields.npz, trajectory.gsd, summary.json)"
 
