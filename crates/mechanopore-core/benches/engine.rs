@@ -27,6 +27,10 @@ fn main() {
         philox_cost();
         return;
     }
+    if args.iter().any(|a| a == "--checksum") {
+        checksums(threads, steps);
+        return;
+    }
     let modes: Vec<String> = match arg(&args, "--mode") {
         Some(m) => vec![m],
         None => vec!["dpd".into(), "fdpd".into(), "fdpd-walls".into()],
@@ -46,16 +50,47 @@ fn main() {
         let n = s.len();
         let mut e = common::engine(m, s, threads);
         e.run(200).expect("warm-up");
-        let t0 = Instant::now();
+        let (t0, c0) = (Instant::now(), cpu_seconds());
         e.run(steps).expect("run");
         let secs = t0.elapsed().as_secs_f64();
+        let cpu = cpu_seconds() - c0;
         let ns = secs * 1e9 / (n as f64 * steps as f64);
+        let cpu_ns = cpu * 1e9 / (n as f64 * steps as f64);
         let th = e.thermo();
+        let rss = rss_bytes() / n as f64;
         println!(
-            "mechanopore mode={mode} threads={threads} N={n} steps={steps} seconds={secs:.3} ns_per_particle_step={ns:.1} kin_x={:.4} kin_y={:.4} kin_rot={:.4}",
+            "mechanopore mode={mode} threads={threads} N={n} steps={steps} seconds={secs:.3} ns_per_particle_step={ns:.1} cpu_ns_per_particle_step={cpu_ns:.1} rss_bytes_per_particle={rss:.0} kin_x={:.4} kin_y={:.4} kin_rot={:.4}",
             th.kin_x, th.kin_y, th.kin_rot
         );
     }
+}
+
+/// CPU time (user + system, all threads) of this process, from /proc/self/stat (Linux; 0
+/// elsewhere). On a shared machine it is a steadier figure than wall time; with several threads
+/// it sums their time.
+fn cpu_seconds() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
+        return 0.0;
+    };
+    // fields after the parenthesised command name; utime and stime are fields 14 and 15
+    let rest = stat.rsplit(')').next().unwrap_or("");
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f.get(11).and_then(|v| v.parse().ok()).unwrap_or(0.0)
+        + f.get(12).and_then(|v| v.parse().ok()).unwrap_or(0.0);
+    ticks / 100.0
+}
+
+/// Resident set size of this process in bytes (VmRSS, Linux; 0 elsewhere): includes the
+/// binary and the thread stacks, so it overstates the per-particle figure at small N.
+fn rss_bytes() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmRSS:"))
+                .and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
+        })
+        .map_or(0.0, |kb| kb * 1024.0)
 }
 
 #[allow(dead_code)]
@@ -91,4 +126,48 @@ pub fn philox_cost() {
         "philox scalar: {:.2} ns per block ({acc})",
         t0.elapsed().as_secs_f64() * 1e9 / n as f64
     );
+}
+
+/// FNV-1a over the bits of a snapshot and the thermo sums: an exact fingerprint of a run, for
+/// checking that an optimisation leaves the trajectory bitwise unchanged.
+fn fingerprint(e: &mechanopore_core::Engine) -> u64 {
+    let s = e.snapshot();
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    let mut eat = |v: u64| {
+        for b in v.to_le_bytes() {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    for a in [&s.x, &s.y, &s.vx, &s.vy, &s.spin, &s.fx, &s.fy, &s.torque] {
+        a.iter().for_each(|v| eat(v.to_bits()));
+    }
+    s.id.iter().for_each(|&v| eat(v as u64));
+    eat(e.thermo().virial_sum.to_bits());
+    h
+}
+
+/// Fingerprints of short runs in every mode, with and without a capsule.
+fn checksums(threads: usize, steps: u64) {
+    for mode in ["dpd", "fdpd", "fdpd-walls", "capsule"] {
+        let mut m = common::model(40.0, 20.0, mode == "dpd" || mode == "fdpd");
+        match mode {
+            "dpd" => {
+                m.pairs[0].gamma_perp = 0.0;
+                m.spin = false;
+            }
+            "fdpd-walls" | "capsule" => m.body_force = [0.06, 0.0],
+            _ => {}
+        }
+        let mut s = common::fluid(&m, 3.0, 5);
+        if mode == "capsule" {
+            common::with_capsule(&mut m, &mut s, 20.0, 10.0, 6.0, 40);
+        }
+        let mut e = common::engine(m, s, threads);
+        e.run(steps).expect("run");
+        println!(
+            "checksum mode={mode} threads={threads} steps={steps} {:016x}",
+            fingerprint(&e)
+        );
+    }
 }

@@ -13,7 +13,7 @@
 //! r × (ω ẑ) = ω (r_y, −r_x); e⊥ = (−e_y, e_x).
 //!
 //! Lint policy: `needless_range_loop` is allowed crate-wide (see below).
-//! Further: `unsafe` is confined to `engine.rs`, where disjoint index ranges are written from
+//! Further: `unsafe` is confined to `engine.rs` and `pairs.rs`: disjoint index ranges written from
 //! parallel tasks (each use states why it is disjoint); clippy's `too_many_arguments` is allowed on
 //! the force kernels, which take a pair's scalars by value so they inline into the loops.
 
@@ -27,6 +27,7 @@ pub mod forces;
 pub mod membranes;
 pub mod model;
 pub mod observe;
+pub mod pairs;
 pub mod rng;
 pub mod state;
 pub mod walls;

@@ -171,7 +171,12 @@ impl Engine {
             out[3].push(st.vy[k]);
         }
         let [x, y, vx, vy] = out;
-        Ok((x.into_pyarray(py), y.into_pyarray(py), vx.into_pyarray(py), vy.into_pyarray(py)))
+        Ok((
+            x.into_pyarray(py),
+            y.into_pyarray(py),
+            vx.into_pyarray(py),
+            vy.into_pyarray(py),
+        ))
     }
 
     /// Instantaneous thermodynamic sums (see `mechanopore_core::observe::Thermo`).
