@@ -1,0 +1,1020 @@
+"""Metrics of one capsule-transit run folder (physics.md §6.1–§6.5; the paper's Figs. 8–14).
+
+A transit run folder holds (contract with ``mechanopore.studies``)::
+
+    capsule.npz       time (F,), step (F,), beads (F, Nc, 2) unwrapped in x, centre (F, 2),
+                      n_inside (F,), scalars l0_q, area_q, R0, A0, lx, ly, constriction_width
+                      (NaN = straight channel), body_force, dt, regions (6,) (x of the region
+                      boundaries inlet | converging | constriction | diverging | outlet), and the
+                      wall polylines wall_bottom (n, 2), wall_top (n, 2)
+    flow_fields.npz   the developed fluid-only flow: x (nx,), y (ny,), density, vx, vy, temp_x,
+                      temp_y, spin, temp_spin each (1, nx, ny) (NaN in empty bins)
+    summary.json      status, seed, wall-crossing rate, wall time, provenance, config, ...
+
+:func:`load_run` reads a folder into a :class:`TransitRun`; :func:`transit_metrics` turns it into
+the series and scalars used by the report.  Everything is NaN/None-safe: a run that never reaches
+an event (it failed, or stopped early) gives NaN or None for that event, never an exception.
+
+Conventions and choices (all lengths in rc, 1 rc = 0.5 µm; times in τ)
+---------------------------------------------------------------------
+* Strain windows: :func:`~mechanopore.analysis.strain.windowed_strain` with windows of
+  ``window`` = 2 rc of centroid travel on the grid of multiples of ``window/2`` (common to every
+  run, so seeds can be averaged window by window), front-anchored, ``anchor="angle"``: bead 1 is
+  the bead nearest the +x ray from the area centroid.  The max-x rule of physics.md §6.2 picks the
+  bead that thermal noise pushes out furthest and biases the front bonds by ≈ +1.5 % on a blunt
+  front; the angle rule is insensitive to radial noise (see ``front_anchored_order``).
+* Events (physics.md §6.2), scaled with ``regions`` r0..r5 (paper: 0, 70, 140, 160, 230, 300):
+  ``entry``  centroid x = r2 (Figs. 8–9), ``front_entry`` front reaches r2,
+  ``middle`` centroid x = (r2 + r3)/2, ``exit`` rear passes r3.  The strain window of an event is
+  centred on the centroid x of its first frame.
+* Transit = centroid between r1 (end of the inlet) and r4 (start of the outlet).  Peaks of the
+  strain and pore-density series are taken over windows whose centre lies in [r1, r4].
+* ε̄₊ (Fig. 11) = (1/Nc) Σ_k max(ε_k, 0) of the window-averaged strains (primary), with the
+  conditional mean (bonds with ε > 0) and the fraction of such bonds; ρ_p (Fig. 13) = ρ_p(ε̄₊ in %)
+  (paper metric), plus the mean of the bond-resolved ρ_p(ε_k); both carry the >20 % extrapolation
+  flag of :mod:`mechanopore.analysis.pores`.
+* ∫ρ_p dt: ρ_p(x_c(t)) interpolated from the window series at every frame with r1 ≤ x_c ≤ r4,
+  trapezoidal in time (pores/mm² · τ); NaN unless the capsule started before r1 and reached it;
+  ``rho_integral_complete`` says whether it also reached r4 (the quick study stops earlier, so
+  its integral covers r1 … end of the run).
+* Steady shape and constant-speed check (straight channel): over [r1, r4] clipped to the travelled
+  range — one long window for the contour, four segments for its steadiness, ~10-rc segments
+  (scaled with lx) for the speed's coefficient of variation and relative linear trend.
+* ``n_inside`` entries < 0 mark frames where the count was not taken; they are read as NaN.
+* Capsule speed vs x: first-passage speed Δx / Δt between successive x bins, where the passage time
+  of a level is the first time the (running maximum of the) centroid x reaches it (exact for
+  uniform motion, insensitive to thermal back-steps).  Zone speeds use the same rule over the
+  zones inlet [r0 + 0.6 (r1 − r0), r1] (after the insertion transient), converging
+  [r1, x_c(front_entry)], entering [x_c(front_entry), r2], constriction [r2, r3], exit
+  [r3, x_c(exit)], diverging [x_c(exit), r4].
+* Strain persistence length: the x-extent of the contiguous run of windows around the transit peak
+  where ε̄₊ − baseline > ½ (peak − baseline) (full width at half maximum), with the baseline the
+  median ε̄₊ of the windows in [(r0+r1)/2, r1] (0 if there are none).
+* Fluid exchange: only the count n_inside(t) is saved (not the ids), so the report gives the mean
+  |Δn_inside| per τ between saved frames — a lower bound on the gross exchange rate — and the net
+  drift rate.
+* Flow estimates from the developed flow: number flux J (per column, averaged over x), mean fluid
+  density ρ̄ = N / fluid area, volume flux Q = J/ρ̄, apparent viscosity from lubrication theory
+  η_app = ρ̄ f L / (12 Q ∫H⁻³ dx) (exact plane Poiseuille for the straight channel, physics.md
+  §8.3: η_app = ρ f H²/(12 ū)), Re = ρ̄ m Q / η_app (= ρ ū H/η at every section), Ca_R, Ca_η, Ma
+  via :func:`~mechanopore.analysis.strain.dimensionless_groups` (physics.md §6.5).  The fluid is
+  strongly shear-thinning (§8.2), so η_app and Re are flux-based estimates.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from mechanopore.analysis.pores import pore_density, pore_density_of_windows
+from mechanopore.analysis.shapes import classify_contour
+from mechanopore.analysis.strain import (
+    WindowedStrain,
+    area_centroid,
+    area_drift,
+    capsule_speed,
+    dimensionless_groups,
+    event_windows,
+    perimeter_drift,
+    transit_time,
+    windowed_strain,
+)
+
+__all__ = [
+    "ANCHOR",
+    "CONTRACT_ALIASES",
+    "PAPER_REGIONS",
+    "RC_UM",
+    "SCALAR_KEYS",
+    "TransitRun",
+    "channel_height",
+    "event_thresholds",
+    "first_passage_speed",
+    "flow_estimates",
+    "load_run",
+    "persistence_length",
+    "sector_means",
+    "transit_metrics",
+    "zone_speeds",
+]
+
+#: Length of the DPD unit rc in µm (Dc = 12 µm = 24 rc, physics.md §1).
+RC_UM = 0.5
+#: Region boundaries of the paper's channel (physics.md §1.2), used when a file has none.
+PAPER_REGIONS = np.array([0.0, 70.0, 140.0, 160.0, 230.0, 300.0])
+#: Front-bead rule used for every front-anchored quantity (see the module docstring).
+ANCHOR = "angle"
+#: Paper fluid density (physics.md §1.1), the fallback when no flow field is available.
+RHO = 3.0
+#: Equilibrium temperature kBT (physics.md §1.1).
+KBT = 0.1
+
+#: The scalar metrics (keys of ``transit_metrics(...)["scalars"]``), in table order.
+SCALAR_KEYS = (
+    "name",
+    "series",
+    "status",
+    "width",
+    "body_force",
+    "seed",
+    "n_frames",
+    "duration",
+    "x_start",
+    "x_end",
+    "complete_transit",
+    "l0_q",
+    "eps_pos_peak",
+    "eps_pos_peak_x",
+    "eps_pos_entry",
+    "eps_pos_cond_entry",
+    "frac_pos_entry",
+    "max_strain_peak",
+    "max_strain_entry",
+    "min_strain_entry",
+    "strain_front_entry",
+    "strain_top_entry",
+    "strain_rear_entry",
+    "strain_bottom_entry",
+    "rho_entry",
+    "rho_peak",
+    "rho_bond_mean_entry",
+    "rho_bond_mean_peak",
+    "rho_integral",
+    "rho_integral_complete",
+    "rho_mean_transit",
+    "rho_extrapolated",
+    "eps_pos_baseline",
+    "persistence_length",
+    "transit_time",
+    "u_inlet",
+    "u_converging",
+    "u_entering",
+    "u_constriction",
+    "u_exit",
+    "u_diverging",
+    "u_transit",
+    "speed_cv",
+    "speed_trend",
+    "shape_entry",
+    "shape_middle",
+    "shape_exit",
+    "shape_end",
+    "shape_steady",
+    "steady_class_fraction",
+    "taylor_entry",
+    "taylor_exit",
+    "taylor_steady",
+    "area_drift_max",
+    "area_drift_end",
+    "perimeter_drift_max",
+    "n_inside_mean",
+    "exchange_rate",
+    "n_inside_net_rate",
+    "flux_Q",
+    "rho_fluid",
+    "eta_app",
+    "Re",
+    "Ca_R",
+    "Ca_eta",
+    "Ma",
+    "T_mean",
+    "T_core",
+    "T_spin",
+    "wall_crossings_per_particle_step",
+    "wall_time_s",
+    "peak_avg_positive_strain",
+    "avg_positive_strain_entry",
+    "peak_max_strain",
+    "pore_density_entry",
+    "peak_pore_density",
+    "integrated_pore_density",
+    "exit_shape",
+)
+
+#: The sweep contract's names (``mechanopore.studies.sweep``) for the headline scalars; they are
+#: also present under these names in ``scalars``.
+CONTRACT_ALIASES = {
+    "peak_avg_positive_strain": "eps_pos_peak",
+    "avg_positive_strain_entry": "eps_pos_entry",
+    "peak_max_strain": "max_strain_peak",
+    "pore_density_entry": "rho_entry",
+    "peak_pore_density": "rho_peak",
+    "integrated_pore_density": "rho_integral",
+    "exit_shape": "shape_exit",
+}
+
+_NAN = math.nan
+
+
+# --------------------------------------------------------------------------------------------
+# Loading
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class TransitRun:
+    """One transit run folder in memory (see the module docstring for the file contract).
+
+    ``width`` is NaN for a straight channel; ``regions`` always has 6 finite entries (the
+    paper's, scaled to ``lx``, where the file lacks them or has NaN — a straight channel).
+    ``flow`` is the developed-flow field dict or None.  ``meta`` is the run's entry of
+    ``study.json`` when loaded through a study (else {}).
+    """
+
+    name: str
+    folder: Path
+    time: np.ndarray
+    step: np.ndarray
+    beads: np.ndarray
+    centre: np.ndarray
+    n_inside: np.ndarray
+    l0_q: float
+    area_q: float
+    R0: float
+    A0: float
+    lx: float
+    ly: float
+    width: float
+    body_force: float
+    dt: float
+    regions: np.ndarray
+    wall_bottom: np.ndarray
+    wall_top: np.ndarray
+    summary: dict[str, Any] = field(default_factory=dict)
+    flow: dict[str, np.ndarray] | None = None
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_frames(self) -> int:
+        return int(self.beads.shape[0])
+
+    @property
+    def nc(self) -> int:
+        return int(self.beads.shape[1])
+
+    @property
+    def straight(self) -> bool:
+        return not math.isfinite(self.width)
+
+    @property
+    def series(self) -> str:
+        return str(self.meta.get("series") or ("straight" if self.straight else "constriction"))
+
+    @property
+    def seed(self) -> int | None:
+        s = self.meta.get("params", {}).get("seed", self.summary.get("seed"))
+        return None if s is None else int(s)
+
+    @property
+    def status(self) -> str:
+        return str(self.meta.get("status") or self.summary.get("status") or "unknown")
+
+    def centroid(self) -> np.ndarray:
+        """Area centroid (F, 2) of the membrane polygon (unwrapped x)."""
+        if self.n_frames == 0:
+            return np.empty((0, 2))
+        return area_centroid(self.beads)
+
+
+def _scalar(z: Any, key: str, default: float = _NAN) -> float:
+    if key not in z:
+        return default
+    v = np.asarray(z[key], dtype=np.float64)
+    return float(v.reshape(-1)[0]) if v.size else default
+
+
+def _read_json(path: Path) -> dict[str, Any]:
+    try:
+        with open(path, encoding="utf-8") as fh:
+            data = json.load(fh)
+        return data if isinstance(data, dict) else {}
+    except (OSError, ValueError):
+        return {}
+
+
+def load_run(folder: str | Path, meta: dict[str, Any] | None = None) -> TransitRun:
+    """Reads ``capsule.npz`` (required), ``summary.json`` and ``flow_fields.npz`` (optional).
+
+    Raises FileNotFoundError when ``capsule.npz`` is missing (a run that never started).
+    """
+    folder = Path(folder)
+    path = folder / "capsule.npz"
+    if not path.is_file():
+        raise FileNotFoundError(f"{path} not found")
+    with np.load(path, allow_pickle=False) as z:
+        beads = np.asarray(z["beads"], dtype=np.float64)
+        if beads.ndim != 3 or beads.shape[-1] != 2:
+            raise ValueError(f"{path}: beads must have shape (F, Nc, 2), got {beads.shape}")
+        f = beads.shape[0]
+        time = np.asarray(z["time"], np.float64) if "time" in z else np.arange(f, dtype=float)
+        step = np.asarray(z["step"], np.int64) if "step" in z else np.arange(f)
+        centre = np.asarray(z["centre"], np.float64) if "centre" in z else np.full((f, 2), _NAN)
+        n_in = np.asarray(z["n_inside"], np.float64) if "n_inside" in z else np.full(f, _NAN)
+        n_in = np.where(n_in < 0, _NAN, n_in)  # -1 marks frames where it was not counted
+        lx = _scalar(z, "lx", 300.0)
+        ly = _scalar(z, "ly", 40.0)
+        regions = (
+            np.asarray(z["regions"], np.float64).reshape(-1)
+            if "regions" in z
+            else PAPER_REGIONS * (lx / 300.0)
+        )
+        if regions.size != 6:
+            regions = PAPER_REGIONS * (lx / 300.0)
+        # a straight channel has no region boundaries (NaN): use the paper's, scaled to lx, so
+        # that its transit span, events and peaks are comparable with the constricted runs
+        regions = np.where(np.isfinite(regions), regions, PAPER_REGIONS * (lx / 300.0))
+        wb = np.asarray(z["wall_bottom"], np.float64) if "wall_bottom" in z else None
+        wt = np.asarray(z["wall_top"], np.float64) if "wall_top" in z else None
+        if wb is None or wb.ndim != 2 or wb.shape[0] < 2:
+            wb = np.array([[0.0, 0.0], [lx, 0.0]])
+        if wt is None or wt.ndim != 2 or wt.shape[0] < 2:
+            wt = np.array([[lx, ly], [0.0, ly]])
+        nc = beads.shape[1]
+        r0 = _scalar(z, "R0", 12.0)
+        l0 = _scalar(z, "l0_q", 2.0 * r0 * math.sin(math.pi / max(nc, 3)))
+        run = TransitRun(
+            name=str((meta or {}).get("name") or folder.name),
+            folder=folder,
+            time=time,
+            step=step,
+            beads=beads,
+            centre=centre,
+            n_inside=n_in,
+            l0_q=l0,
+            area_q=_scalar(z, "area_q", math.pi * r0**2),
+            R0=r0,
+            A0=_scalar(z, "A0", math.pi * r0**2),
+            lx=lx,
+            ly=ly,
+            width=_scalar(z, "constriction_width"),
+            body_force=_scalar(z, "body_force"),
+            dt=_scalar(z, "dt", 0.005),
+            regions=regions,
+            wall_bottom=wb,
+            wall_top=wt,
+        )
+    run.summary = _read_json(folder / "summary.json")
+    run.meta = dict(meta or {})
+    fpath = folder / "flow_fields.npz"
+    if fpath.is_file():
+        try:
+            with np.load(fpath, allow_pickle=False) as z:
+                run.flow = {k: np.asarray(z[k]) for k in z.files}
+        except (OSError, ValueError):
+            run.flow = None
+    return run
+
+
+# --------------------------------------------------------------------------------------------
+# Helpers (public: the report and the tests use them)
+# --------------------------------------------------------------------------------------------
+
+
+def event_thresholds(regions: np.ndarray) -> dict[str, tuple[float, str]]:
+    """The §6.2 events scaled with ``regions`` (name -> (threshold x, mode))."""
+    r = np.asarray(regions, dtype=np.float64)
+    return {
+        "entry": (float(r[2]), "centroid"),
+        "front_entry": (float(r[2]), "front"),
+        "middle": (float(0.5 * (r[2] + r[3])), "centroid"),
+        "exit": (float(r[3]), "rear"),
+    }
+
+
+def channel_height(
+    wall_bottom: np.ndarray, wall_top: np.ndarray, x: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(y_bottom(x), y_top(x)) of x-monotonic wall polylines, linear between vertices."""
+    wb = np.asarray(wall_bottom, dtype=np.float64)
+    wt = np.asarray(wall_top, dtype=np.float64)
+    ob, ot = np.argsort(wb[:, 0], kind="stable"), np.argsort(wt[:, 0], kind="stable")
+    x = np.asarray(x, dtype=np.float64)
+    return np.interp(x, wb[ob, 0], wb[ob, 1]), np.interp(x, wt[ot, 0], wt[ot, 1])
+
+
+def first_passage_times(times: np.ndarray, x: np.ndarray, levels: np.ndarray) -> np.ndarray:
+    """First time the centroid x reaches each level (linear interpolation between frames);
+    NaN for levels outside the travelled range."""
+    t = np.asarray(times, dtype=np.float64)
+    xs = np.asarray(x, dtype=np.float64)
+    lv = np.asarray(levels, dtype=np.float64)
+    out = np.full(lv.shape, _NAN)
+    ok = np.isfinite(xs) & np.isfinite(t)
+    if ok.sum() < 2:
+        return out
+    t, xs = t[ok], np.maximum.accumulate(xs[ok])
+    inside = (lv >= xs[0]) & (lv <= xs[-1])
+    if not inside.any():
+        return out
+    # strictly increasing knots: keep the first frame of every new maximum
+    keep = np.concatenate([[True], np.diff(xs) > 0])
+    out[inside] = np.interp(lv[inside], xs[keep], t[keep])
+    return out
+
+
+def first_passage_speed(
+    times: np.ndarray, x: np.ndarray, edges: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """(bin centres, speeds) with speed = Δx / Δt of the first passages of successive edges."""
+    e = np.asarray(edges, dtype=np.float64)
+    tp = first_passage_times(times, x, e)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        u = np.diff(e) / np.diff(tp)
+    return 0.5 * (e[1:] + e[:-1]), u
+
+
+def zone_speeds(
+    times: np.ndarray,
+    x: np.ndarray,
+    regions: np.ndarray,
+    x_front_entry: float | None,
+    x_exit: float | None,
+) -> dict[str, float]:
+    """Mean first-passage speed in each zone of the module docstring (NaN if not traversed)."""
+    r = np.asarray(regions, dtype=np.float64)
+    xf = _NAN if x_front_entry is None else float(x_front_entry)
+    xe = _NAN if x_exit is None else float(x_exit)
+    zones = {
+        "inlet": (r[0] + 0.6 * (r[1] - r[0]), r[1]),
+        "converging": (r[1], xf),
+        "entering": (xf, r[2]),
+        "constriction": (r[2], r[3]),
+        "exit": (r[3], xe),
+        "diverging": (xe, r[4]),
+    }
+    out = {}
+    for name, (a, b) in zones.items():
+        if not (math.isfinite(a) and math.isfinite(b)) or b - a < 1e-9:
+            out[name] = _NAN
+            continue
+        ta, tb = first_passage_times(times, x, np.array([a, b]))
+        out[name] = float((b - a) / (tb - ta)) if tb > ta else _NAN
+    return out
+
+
+def sector_means(eps: np.ndarray, half_width: int | None = None) -> dict[str, float]:
+    """Mean front-anchored bond strain in the front, top, rear and bottom sectors.
+
+    Bond k (0-based, joining beads k+1 and k+2 in the paper's 1-based numbering) has the index
+    angle 2π(k + ½)/Nc; each sector holds the bonds within ± ``half_width`` (default Nc/16, i.e.
+    ±22.5°) of 0 (front), Nc/4 (top), Nc/2 (rear), 3Nc/4 (bottom).
+    """
+    e = np.asarray(eps, dtype=np.float64)
+    nc = e.size
+    if nc == 0 or not np.isfinite(e).any():
+        return {k: _NAN for k in ("front", "top", "rear", "bottom")}
+    hw = max(1, nc // 16) if half_width is None else int(half_width)
+    pos = np.arange(nc) + 0.5
+    out = {}
+    for name, c in (("front", 0.0), ("top", nc / 4), ("rear", nc / 2), ("bottom", 3 * nc / 4)):
+        d = np.abs((pos - c + nc / 2) % nc - nc / 2)
+        out[name] = float(np.nanmean(e[d <= hw]))
+    return out
+
+
+def persistence_length(
+    centres: np.ndarray,
+    values: np.ndarray,
+    lo: float,
+    hi: float,
+    baseline: float = 0.0,
+) -> float:
+    """FWHM-type extent (x units) of the contiguous run of windows around the peak in [lo, hi]
+    where values − baseline > ½ (peak − baseline); NaN if no positive peak."""
+    c = np.asarray(centres, dtype=np.float64)
+    v = np.asarray(values, dtype=np.float64) - baseline
+    sel = np.flatnonzero((c >= lo) & (c <= hi) & np.isfinite(v))
+    if sel.size == 0:
+        return _NAN
+    ip = sel[int(np.argmax(v[sel]))]
+    peak = v[ip]
+    if not peak > 0:
+        return _NAN
+    above = np.isfinite(v) & (v > 0.5 * peak)
+    i0 = i1 = ip
+    while i0 - 1 >= 0 and above[i0 - 1]:
+        i0 -= 1
+    while i1 + 1 < v.size and above[i1 + 1]:
+        i1 += 1
+    spacing = float(np.median(np.diff(c))) if c.size > 1 else 0.0
+    return float(c[i1] - c[i0] + spacing)
+
+
+def flow_estimates(
+    flow: dict[str, np.ndarray] | None,
+    wall_bottom: np.ndarray,
+    wall_top: np.ndarray,
+    lx: float,
+    body_force: float,
+    R0: float = 12.0,
+) -> dict[str, float]:
+    """Flux, apparent viscosity, dimensionless groups and temperatures of the developed flow.
+
+    Keys: ``flux_Q``, ``rho_fluid``, ``eta_app``, ``Re``, ``Ca_R``, ``Ca_eta``, ``Ma``, ``K_s``,
+    ``tau_w``, ``u_inlet_mean``, ``T_mean`` (density-weighted kBT_y of all bins), ``T_core``
+    (bins within ±¼ H of the local centreline), ``T_spin``; NaN where not computable.
+    """
+    xs = np.linspace(0.0, lx, 3001)
+    yb, yt = channel_height(wall_bottom, wall_top, xs)
+    h = yt - yb
+    h_inlet = float(np.max(h))
+    area = float(np.trapezoid(h, xs))
+    int_h3 = float(np.trapezoid(1.0 / np.maximum(h, 1e-9) ** 3, xs))
+    out = {
+        k: _NAN
+        for k in ("flux_Q", "rho_fluid", "eta_app", "u_inlet_mean", "T_mean", "T_core", "T_spin")
+    }
+    rho = RHO
+    if flow is not None and {"x", "y", "density", "vx"} <= set(flow):
+        try:
+            x = np.asarray(flow["x"], np.float64).reshape(-1)
+            y = np.asarray(flow["y"], np.float64).reshape(-1)
+            dens = np.asarray(flow["density"], np.float64).reshape(-1, x.size, y.size)[0]
+            vx = np.asarray(flow["vx"], np.float64).reshape(-1, x.size, y.size)[0]
+            dx = float(np.median(np.diff(x))) if x.size > 1 else lx
+            dy = float(np.median(np.diff(y))) if y.size > 1 else 1.0
+            flux_col = np.nansum(dens * vx, axis=1) * dy
+            has = np.isfinite(dens).any(axis=1)
+            n_tot = float(np.nansum(dens) * dx * dy)
+            if has.any() and n_tot > 0 and area > 0:
+                rho = n_tot / area
+                q = float(np.mean(flux_col[has])) / rho
+                out["flux_Q"], out["rho_fluid"] = q, rho
+                out["u_inlet_mean"] = q / h_inlet
+                if q > 0 and body_force > 0:
+                    out["eta_app"] = rho * body_force * lx / (12.0 * q * int_h3)
+            w = np.where(np.isfinite(dens), dens, 0.0)
+            ybx, ytx = channel_height(wall_bottom, wall_top, x)
+            mid, half = 0.5 * (ybx + ytx), 0.5 * (ytx - ybx)
+            core = np.abs(y[None, :] - mid[:, None]) < 0.5 * half[:, None]
+            for key, name, mask in (
+                ("temp_y", "T_mean", np.ones_like(core)),
+                ("temp_y", "T_core", core),
+                ("temp_spin", "T_spin", np.ones_like(core)),
+            ):
+                if key in flow:
+                    tv = np.asarray(flow[key], np.float64).reshape(-1, x.size, y.size)[0]
+                    ok = np.isfinite(tv) & mask & (w > 0)
+                    if ok.any():
+                        out[name] = float(np.sum(tv[ok] * w[ok]) / np.sum(w[ok]))
+        except (ValueError, IndexError):
+            pass
+    groups = dimensionless_groups(
+        body_force if math.isfinite(body_force) else _NAN,
+        rho=rho,
+        height=h_inlet,
+        R0=R0,
+        u_mean=None if not math.isfinite(out["u_inlet_mean"]) else out["u_inlet_mean"],
+        eta_app=None if not math.isfinite(out["eta_app"]) else out["eta_app"],
+    )
+    out.update({k: float(v) for k, v in groups.items()})
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# Metrics
+# --------------------------------------------------------------------------------------------
+
+
+def _shape(contour: np.ndarray | None, R0: float) -> dict[str, Any]:
+    if contour is None or not np.isfinite(contour).all():
+        return {"class": None, "metrics": None, "contour": None}
+    try:
+        label, m = classify_contour(contour, R0=R0)
+    except Exception:  # degenerate contour: scipy's QhullError, ValueError, ZeroDivisionError
+        return {"class": None, "metrics": None, "contour": np.asarray(contour)}
+    return {"class": label, "metrics": m.as_dict(), "contour": np.asarray(contour)}
+
+
+def _window_table(ws: WindowedStrain, time: np.ndarray) -> pd.DataFrame:
+    pd_w = pore_density_of_windows(ws)
+    df = ws.to_frame().rename(columns={"centre": "x"})
+    df.insert(1, "x_um", df["x"] * RC_UM)
+    df.insert(2, "time", [float(np.mean(time[f])) if len(f) else _NAN for f in ws.frames])
+    pdf = pd_w.to_frame()
+    for col in ("rho_paper", "rho_paper_extrapolated", "rho_bond_mean", "n_bonds_extrapolated"):
+        df[col] = pdf[col].to_numpy()
+    return df
+
+
+def _empty_windows(nc: int, window: float) -> WindowedStrain:
+    z = np.empty(0)
+    return WindowedStrain(
+        centres=z,
+        n_frames=np.empty(0, np.int64),
+        mean_length=np.empty((0, nc)),
+        strain=np.empty((0, nc)),
+        avg_positive=z,
+        mean_positive=z,
+        frac_positive=z,
+        max_strain=z,
+        min_strain=z,
+        contour=np.empty((0, nc, 2)),
+        centroid=np.empty((0, 2)),
+        l0=_NAN,
+        window=window,
+        front_anchored=True,
+        anchor=ANCHOR,
+    )
+
+
+def _at(df: pd.DataFrame, row: int | None, col: str) -> float:
+    if row is None or df.empty:
+        return _NAN
+    v = df[col].iloc[row]
+    return float(v) if v is not None else _NAN
+
+
+def _peak(df: pd.DataFrame, col: str, lo: float, hi: float) -> tuple[float, float]:
+    if df.empty:
+        return _NAN, _NAN
+    sel = df[(df["x"] >= lo) & (df["x"] <= hi)]
+    vals = sel[col].to_numpy(dtype=np.float64)
+    if vals.size == 0 or not np.isfinite(vals).any():
+        return _NAN, _NAN
+    i = int(np.nanargmax(vals))
+    return float(vals[i]), float(sel["x"].iloc[i])
+
+
+def transit_metrics(run: TransitRun, window: float = 2.0) -> dict[str, Any]:
+    """All metrics of one run (see the module docstring).  Returns a dict with:
+
+    ``windows`` (:class:`WindowedStrain`, front-anchored, anchor "angle"), ``strain_series``
+    (DataFrame per window: x, x_um, time, n_frames, avg_positive, mean_positive, frac_positive,
+    max_strain, min_strain, mean_strain, rho_paper, rho_paper_extrapolated, rho_bond_mean,
+    n_bonds_extrapolated, taylor_D, D_xy of the window contour; strains as fractions),
+    ``events`` (name -> dict frame, time, centroid_x, threshold, mode; None-valued when not
+    reached), ``event_strain`` (name ->
+    (Nc,) front-anchored bond strains of the event window, NaN if not reached), ``entry_strain``
+    (the same for "entry"), ``shapes`` (entry / middle / exit / end / steady -> dict class,
+    metrics, contour; None-valued when not available), ``speed`` (DataFrame time, x, speed),
+    ``speed_vs_x`` (DataFrame x, x_um, speed), ``zones`` (zone -> speed), ``drift`` (DataFrame
+    time, area_drift, perimeter_drift, n_inside), ``flow`` (flow estimates), ``scalars`` (the
+    :data:`SCALAR_KEYS`), and ``settings``.
+    """
+    r = np.asarray(run.regions, dtype=np.float64)
+    nc = run.nc
+    f = run.n_frames
+    t = np.asarray(run.time, dtype=np.float64)
+    finite_frames = f > 0 and np.isfinite(run.beads).all()
+    cen = run.centroid() if finite_frames else np.full((f, 2), _NAN)
+    cx = cen[:, 0]
+
+    # ---- strain series
+    if finite_frames:
+        ws = windowed_strain(run.beads, run.l0_q, window=window, anchor=ANCHOR)
+    else:
+        ws = _empty_windows(nc, window)
+    series = _window_table(ws, t) if ws.centres.size else _empty_series()
+    if not series.empty:
+        series["taylor_D"], series["D_xy"] = _taylor_dxy(ws.contour)
+
+    # ---- events and event windows
+    ev_def = event_thresholds(r)
+    events: dict[str, dict[str, Any]] = {}
+    if finite_frames:
+        raw = event_windows(run.beads, events=ev_def)
+    else:
+        raw = {}
+    for name, (thr, mode) in ev_def.items():
+        e = raw.get(name)
+        fr = None if e is None else e.frame
+        events[name] = {
+            "threshold": thr,
+            "mode": mode,
+            "frame": fr,
+            "time": None if fr is None else float(t[fr]),
+            "centroid_x": None if fr is None else float(e.centroid_x),
+        }
+    # one windowed_strain call for all event windows (windows may overlap: fine)
+    found = [k for k, e in events.items() if e["frame"] is not None]
+    event_ws: dict[str, WindowedStrain | None] = dict.fromkeys(events)
+    if found:
+        wev = windowed_strain(
+            run.beads,
+            run.l0_q,
+            window=window,
+            centres=[events[k]["centroid_x"] for k in found],
+            anchor=ANCHOR,
+        )
+        if wev.centres.size == len(found):  # every event window holds its own event frame
+            for i, k in enumerate(found):
+                event_ws[k] = _pick(wev, i)
+    nan_eps = np.full(nc, _NAN)
+    event_strain = {
+        k: (w.strain[0].copy() if w is not None else nan_eps.copy()) for k, w in event_ws.items()
+    }
+    entry = event_ws.get("entry")
+
+    # ---- shapes
+    shapes: dict[str, dict[str, Any]] = {}
+    for k in ("entry", "middle", "exit"):
+        w = event_ws.get(k)
+        shapes[k] = _shape(None if w is None else w.contour[0], run.R0)
+    shapes["end"] = _shape(ws.contour[-1] if ws.centres.size else None, run.R0)
+    # steady shape: one long window over the transit (meaningful for the straight channel)
+    steady, seg_classes = None, []
+    s_lo, s_hi = _steady_span(cx, r, run.R0)
+    if finite_frames and s_hi > s_lo:
+        span = s_hi - s_lo
+        wsteady = windowed_strain(
+            run.beads, run.l0_q, window=span, centres=[0.5 * (s_lo + s_hi)], anchor=ANCHOR
+        )
+        if wsteady.centres.size:
+            steady = wsteady.contour[0]
+        seg = span / 4.0
+        wseg = windowed_strain(
+            run.beads,
+            run.l0_q,
+            window=seg,
+            centres=s_lo + seg * (np.arange(4) + 0.5),
+            anchor=ANCHOR,
+        )
+        seg_classes = [_shape(c, run.R0)["class"] for c in wseg.contour]
+    shapes["steady"] = _shape(steady, run.R0)
+    shapes["steady"]["segment_classes"] = seg_classes
+
+    # ---- motion
+    if f >= 2 and np.isfinite(cx).all():
+        tw = max(5.0, 10.0 * float(np.median(np.diff(t)))) if f > 2 else None
+        u_t = capsule_speed(t, cx, window=tw)
+    else:
+        u_t = np.full(f, _NAN)
+    speed = pd.DataFrame({"time": t, "x": cx, "x_um": cx * RC_UM, "speed": u_t})
+    xb, ub = np.empty(0), np.empty(0)
+    if f >= 2 and np.isfinite(cx).any():
+        lo = window * math.floor(np.nanmin(cx) / window)
+        hi = window * math.ceil(np.nanmax(cx) / window)
+        edges = np.arange(lo, hi + 0.5 * window, window)
+        if edges.size > 1:
+            xb, ub = first_passage_speed(t, cx, edges)
+    speed_x = pd.DataFrame({"x": xb, "x_um": xb * RC_UM, "speed": ub})
+    zones = zone_speeds(
+        t,
+        cx,
+        r,
+        events["front_entry"]["centroid_x"],
+        events["exit"]["centroid_x"],
+    )
+    ttime = float(transit_time(t, cx, r[1], r[4])) if f >= 2 else _NAN
+    # constant-speed check over the steady span: first-passage speeds of ~10 rc segments
+    nseg = max(2, int(round((s_hi - s_lo) / (10.0 * (run.lx / 300.0))))) if s_hi > s_lo else 2
+    seg_edges = np.linspace(s_lo, s_hi, nseg + 1) if s_hi > s_lo else np.array([0.0, 1.0, 2.0])
+    if f >= 2:
+        sc, su = first_passage_speed(t, cx, seg_edges)
+    else:
+        sc, su = seg_edges[1:], np.full(nseg, _NAN)
+    if s_hi > s_lo and np.isfinite(su).all() and su.size >= 2 and np.mean(su) > 0:
+        speed_cv = float(np.std(su, ddof=1) / np.mean(su))
+        slope = float(np.polyfit(sc, su, 1)[0])
+        speed_trend = float(slope * (s_hi - s_lo) / np.mean(su))
+    else:
+        speed_cv = speed_trend = _NAN
+
+    # ---- conservation and exchange
+    if finite_frames:
+        ad = area_drift(run.beads, run.area_q)
+        pdr = perimeter_drift(run.beads, nc * run.l0_q)
+    else:
+        ad = pdr = np.full(f, _NAN)
+    drift = pd.DataFrame(
+        {"time": t, "area_drift": ad, "perimeter_drift": pdr, "n_inside": run.n_inside}
+    )
+    n_in = np.asarray(run.n_inside, dtype=np.float64)
+    valid = np.flatnonzero(np.isfinite(n_in))
+    if valid.size >= 2 and t[valid[-1]] > t[valid[0]]:
+        nv = n_in[valid]
+        dur = float(t[valid[-1]] - t[valid[0]])
+        exchange_rate = float(np.abs(np.diff(nv)).sum() / dur)
+        net_rate = float((nv[-1] - nv[0]) / dur)
+    else:
+        exchange_rate = net_rate = _NAN
+
+    # ---- pore density over the transit
+    rho_integral = rho_mean = _NAN
+    reached_r1 = bool(f and np.isfinite(cx).any() and cx[0] <= r[1] <= np.nanmax(cx))
+    if not series.empty and reached_r1:
+        fr = np.flatnonzero((cx >= r[1]) & (cx <= r[4]))
+        if fr.size >= 2:
+            rho_f = np.interp(cx[fr], series["x"].to_numpy(), series["rho_paper"].to_numpy())
+            rho_integral = float(np.trapezoid(rho_f, t[fr]))
+            span_t = float(t[fr[-1]] - t[fr[0]])
+            rho_mean = rho_integral / span_t if span_t > 0 else _NAN
+
+    # ---- persistence
+    base_sel = (
+        series[(series["x"] >= 0.5 * (r[0] + r[1])) & (series["x"] <= r[1])]
+        if not series.empty
+        else series
+    )
+    baseline = float(np.median(base_sel["avg_positive"])) if len(base_sel) else 0.0
+    persist = (
+        persistence_length(series["x"], series["avg_positive"], r[1], r[4], baseline)
+        if not series.empty
+        else _NAN
+    )
+
+    # ---- flow
+    flow = flow_estimates(run.flow, run.wall_bottom, run.wall_top, run.lx, run.body_force, run.R0)
+
+    # ---- scalars
+    irow = 0 if entry is not None else None
+    ent = entry.to_frame() if entry is not None else pd.DataFrame()
+    entry_rho = pore_density(float(entry.avg_positive[0])) if entry is not None else None
+    entry_bond_rho = (
+        float(pore_density(entry.strain[0]).values.mean()) if entry is not None else _NAN
+    )
+    eps_peak, eps_peak_x = _peak(series, "avg_positive", r[1], r[4])
+    sect = sector_means(event_strain["entry"])
+    extrap = bool(series["rho_paper_extrapolated"].any()) if not series.empty else False
+    summ = run.summary
+    st = shapes["steady"]
+    seg_major = None
+    if seg_classes:
+        vals = [c for c in seg_classes if c is not None]
+        seg_major = max(set(vals), key=vals.count) if vals else None
+    scal: dict[str, Any] = {
+        "name": run.name,
+        "series": run.series,
+        "status": run.status,
+        "width": run.width,
+        "body_force": run.body_force,
+        "seed": run.seed,
+        "n_frames": f,
+        "duration": float(t[-1] - t[0]) if f >= 2 else _NAN,
+        "x_start": float(cx[0]) if f else _NAN,
+        "x_end": float(cx[-1]) if f else _NAN,
+        "complete_transit": bool(f and np.isfinite(cx).any() and np.nanmax(cx) >= r[4]),
+        "l0_q": run.l0_q,
+        "eps_pos_peak": eps_peak,
+        "eps_pos_peak_x": eps_peak_x,
+        "eps_pos_entry": _at(ent, irow, "avg_positive"),
+        "eps_pos_cond_entry": _at(ent, irow, "mean_positive"),
+        "frac_pos_entry": _at(ent, irow, "frac_positive"),
+        "max_strain_peak": _peak(series, "max_strain", r[1], r[4])[0],
+        "max_strain_entry": _at(ent, irow, "max_strain"),
+        "min_strain_entry": _at(ent, irow, "min_strain"),
+        "strain_front_entry": sect["front"],
+        "strain_top_entry": sect["top"],
+        "strain_rear_entry": sect["rear"],
+        "strain_bottom_entry": sect["bottom"],
+        "rho_entry": entry_rho.values if entry_rho is not None else _NAN,
+        "rho_peak": _peak(series, "rho_paper", r[1], r[4])[0],
+        "rho_bond_mean_entry": entry_bond_rho,
+        "rho_bond_mean_peak": _peak(series, "rho_bond_mean", r[1], r[4])[0],
+        "rho_integral": rho_integral,
+        "rho_integral_complete": bool(math.isfinite(rho_integral) and np.nanmax(cx) >= r[4]),
+        "rho_mean_transit": rho_mean,
+        "rho_extrapolated": extrap,
+        "eps_pos_baseline": baseline,
+        "persistence_length": persist,
+        "transit_time": ttime,
+        **{f"u_{k}": v for k, v in zones.items()},
+        "u_transit": (r[4] - r[1]) / ttime if math.isfinite(ttime) and ttime > 0 else _NAN,
+        "speed_cv": speed_cv,
+        "speed_trend": speed_trend,
+        "shape_entry": shapes["entry"]["class"],
+        "shape_middle": shapes["middle"]["class"],
+        "shape_exit": shapes["exit"]["class"],
+        "shape_end": shapes["end"]["class"],
+        "shape_steady": st["class"],
+        "steady_class_fraction": (
+            float(np.mean([c == seg_major for c in seg_classes])) if seg_classes else _NAN
+        ),
+        "taylor_entry": _metric(shapes["entry"], "taylor_D"),
+        "taylor_exit": _metric(shapes["exit"], "taylor_D"),
+        "taylor_steady": _metric(st, "taylor_D"),
+        "area_drift_max": float(np.nanmax(np.abs(ad))) if np.isfinite(ad).any() else _NAN,
+        "area_drift_end": float(ad[-1]) if f else _NAN,
+        "perimeter_drift_max": float(np.nanmax(np.abs(pdr))) if np.isfinite(pdr).any() else _NAN,
+        "n_inside_mean": float(np.nanmean(n_in)) if np.isfinite(n_in).any() else _NAN,
+        "exchange_rate": exchange_rate,
+        "n_inside_net_rate": net_rate,
+        "flux_Q": flow["flux_Q"],
+        "rho_fluid": flow["rho_fluid"],
+        "eta_app": flow["eta_app"],
+        "Re": flow["Re"],
+        "Ca_R": flow["Ca_R"],
+        "Ca_eta": flow["Ca_eta"],
+        "Ma": flow["Ma"],
+        "T_mean": flow["T_mean"],
+        "T_core": flow["T_core"],
+        "T_spin": flow["T_spin"],
+        "wall_crossings_per_particle_step": _num(summ.get("wall_crossings_per_particle_step")),
+        "wall_time_s": _num(summ.get("total_wall_time_s", summ.get("wall_time_s"))),
+    }
+    scal.update({alias: scal[key] for alias, key in CONTRACT_ALIASES.items()})
+    return {
+        "name": run.name,
+        "windows": ws,
+        "strain_series": series,
+        "events": events,
+        "event_strain": event_strain,
+        "entry_strain": event_strain["entry"],
+        "shapes": shapes,
+        "speed": speed,
+        "speed_vs_x": speed_x,
+        "zones": zones,
+        "drift": drift,
+        "flow": flow,
+        "scalars": {k: scal.get(k) for k in SCALAR_KEYS},
+        "settings": {"window": window, "anchor": ANCHOR, "regions": r.tolist()},
+    }
+
+
+def _steady_span(cx: np.ndarray, r: np.ndarray, R0: float) -> tuple[float, float]:
+    """[r1, r4] clipped to the travelled range (the quick study stops before r4); an empty span
+    (hi <= lo) when less than 2 R0 of it was travelled."""
+    if cx.size == 0 or not np.isfinite(cx).any():
+        return _NAN, _NAN
+    lo = max(float(r[1]), float(np.nanmin(cx[: max(1, cx.size // 20)])))
+    hi = min(float(r[4]), float(np.nanmax(cx)))
+    return (lo, hi) if hi - lo >= 2.0 * R0 else (_NAN, _NAN)
+
+
+def _pick(ws: WindowedStrain, i: int) -> WindowedStrain:
+    """Window ``i`` of ``ws`` as a one-window :class:`WindowedStrain`."""
+    sl = slice(i, i + 1)
+    return WindowedStrain(
+        centres=ws.centres[sl],
+        n_frames=ws.n_frames[sl],
+        mean_length=ws.mean_length[sl],
+        strain=ws.strain[sl],
+        avg_positive=ws.avg_positive[sl],
+        mean_positive=ws.mean_positive[sl],
+        frac_positive=ws.frac_positive[sl],
+        max_strain=ws.max_strain[sl],
+        min_strain=ws.min_strain[sl],
+        contour=ws.contour[sl],
+        centroid=ws.centroid[sl],
+        l0=ws.l0,
+        window=ws.window,
+        front_anchored=ws.front_anchored,
+        anchor=ws.anchor,
+        frames=ws.frames[sl],
+    )
+
+
+def _taylor_dxy(contours: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Taylor deformation D and D_xy (physics.md §6.4 items 2–3) of contours (W, Nc, 2)."""
+    c = np.asarray(contours, dtype=np.float64)
+    if c.size == 0:
+        return np.empty(0), np.empty(0)
+    q = c - c.mean(axis=1, keepdims=True)
+    qn = np.roll(q, -1, axis=1)
+    x0, y0, x1, y1 = q[..., 0], q[..., 1], qn[..., 0], qn[..., 1]
+    cr = x0 * y1 - x1 * y0
+    area = 0.5 * cr.sum(axis=1)
+    cx = ((x0 + x1) * cr).sum(axis=1) / (6 * area)
+    cy = ((y0 + y1) * cr).sum(axis=1) / (6 * area)
+    # second moments about the bead mean, shifted to the area centroid (parallel axes)
+    jxx = (cr * (x0 * x0 + x0 * x1 + x1 * x1)).sum(axis=1) / 12 - area * cx**2
+    jyy = (cr * (y0 * y0 + y0 * y1 + y1 * y1)).sum(axis=1) / 12 - area * cy**2
+    jxy = (cr * (x0 * y1 + 2 * x0 * y0 + 2 * x1 * y1 + x1 * y0)).sum(axis=1) / 24 - area * cx * cy
+    tr, det = jxx + jyy, jxx * jyy - jxy**2
+    disc = np.sqrt(np.maximum(0.25 * tr**2 - det, 0.0))
+    lmax, lmin = 0.5 * tr + disc, np.maximum(0.5 * tr - disc, 0.0)
+    a, b = np.sqrt(lmax), np.sqrt(lmin)
+    lx = c[..., 0].max(axis=1) - c[..., 0].min(axis=1)
+    ly = c[..., 1].max(axis=1) - c[..., 1].min(axis=1)
+    return (a - b) / (a + b), (lx - ly) / (lx + ly)
+
+
+def _metric(shape: dict[str, Any], key: str) -> float:
+    m = shape.get("metrics")
+    return float(m[key]) if m else _NAN
+
+
+def _num(v: Any) -> float:
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return _NAN
+
+
+def _empty_series() -> pd.DataFrame:
+    cols = [
+        "x",
+        "x_um",
+        "time",
+        "n_frames",
+        "avg_positive",
+        "mean_positive",
+        "frac_positive",
+        "max_strain",
+        "min_strain",
+        "mean_strain",
+        "rho_paper",
+        "rho_paper_extrapolated",
+        "rho_bond_mean",
+        "n_bonds_extrapolated",
+        "taylor_D",
+        "D_xy",
+    ]
+    return pd.DataFrame({c: pd.Series(dtype=float) for c in cols})

@@ -1,0 +1,341 @@
+"""``build_report(study_dir)``: figures, tables, claims, animations and the HTML page.
+
+Output layout (under ``STUDY/report/``)::
+
+    report.html            self-contained page (PNGs embedded as base64)
+    claims.json            the claims table: a list of rows (id, claim, paper, ours, verdict,
+                           why, figure, n_min); verdict ∈ claims.VERDICTS
+    figures/<id>.png       every figure
+    tables/<name>.csv      every plotted series, plus runs.csv, quality.csv, claims.csv,
+                           decisions.csv
+    animations/<run>.mp4   one per analysed constriction run (complete or incomplete; .gif when
+                           ffmpeg is unavailable)
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from mechanopore.analysis.transit import ANCHOR, KBT, SCALAR_KEYS
+from mechanopore.io.atomic import write_json
+from mechanopore.report.animation import animate_run, ffmpeg_available
+from mechanopore.report.claims import build_claims, claims_frame
+from mechanopore.report.data import Study, load_study
+from mechanopore.report.figures import make_figures
+from mechanopore.report.html import render_html
+from mechanopore.report.provenance import c_decisions, report_provenance
+
+__all__ = ["build_report", "quality_table", "runs_table"]
+
+RUN_COLUMNS = (
+    "name",
+    "series",
+    "status",
+    "width",
+    "body_force",
+    "seed",
+    "n_frames",
+    "complete_transit",
+    "eps_pos_peak",
+    "eps_pos_entry",
+    "max_strain_peak",
+    "max_strain_entry",
+    "rho_entry",
+    "rho_peak",
+    "rho_integral",
+    "persistence_length",
+    "transit_time",
+    "u_entering",
+    "u_exit",
+    "shape_entry",
+    "shape_middle",
+    "shape_exit",
+    "shape_steady",
+    "Re",
+    "Ca_R",
+    "error",
+)
+CROSSING_LIMIT = 1e-6
+AREA_DRIFT_LIMIT = 0.05
+TEMP_TOL = 0.10
+
+
+def runs_table(study: Study) -> pd.DataFrame:
+    """One row per study.json entry: every scalar metric (NaN/None when unavailable)."""
+    rows = []
+    for r in study.records:
+        row = {k: None for k in SCALAR_KEYS}
+        row.update(r.scalars)
+        row.update(
+            {
+                "name": r.name,
+                "series": r.series,
+                "status": r.status,
+                "seed": r.seed,
+                "width": r.width,
+                "body_force": r.force,
+                "error": r.error,
+            }
+        )
+        rows.append(row)
+    cols = [*SCALAR_KEYS, "error"]
+    return pd.DataFrame(rows, columns=cols)
+
+
+def quality_table(study: Study) -> pd.DataFrame:
+    rows = []
+    for r in study.records:
+        s = r.scalars
+        summ = r.run.summary if r.run is not None else {}
+        flags = []
+        if r.status != "complete":
+            flags.append(f"status {r.status}")
+        if r.error:
+            flags.append(r.error)
+        wc = s.get("wall_crossings_per_particle_step")
+        if wc is not None and math.isfinite(wc) and wc > CROSSING_LIMIT:
+            flags.append("wall crossings")
+        ad = s.get("area_drift_max")
+        if ad is not None and math.isfinite(ad) and ad > AREA_DRIFT_LIMIT:
+            flags.append("area drift > 5 %")
+        for key in ("T_mean", "T_core"):
+            t = s.get(key)
+            if t is not None and math.isfinite(t) and abs(t / KBT - 1.0) > TEMP_TOL:
+                flags.append(f"{key} off by > 10 %")
+        l0s = None
+        if r.run is not None:
+            l0_spring = 2.0 * r.run.R0 * math.sin(math.pi / max(r.run.nc, 3))
+            l0s = r.run.l0_q / l0_spring - 1.0
+        warns = summ.get("warnings")
+        rows.append(
+            {
+                "run": r.name,
+                "status": r.status,
+                "wall_crossings_per_particle_step": wc,
+                "area_drift_max": ad,
+                "perimeter_drift_max": s.get("perimeter_drift_max"),
+                "T_mean": s.get("T_mean"),
+                "T_core": s.get("T_core"),
+                "T_spin": s.get("T_spin"),
+                "exchange_rate": s.get("exchange_rate"),
+                "n_inside_net_rate": s.get("n_inside_net_rate"),
+                "l0_q_vs_spring_rest": l0s,
+                "transit_wall_time_s": summ.get("wall_time_s"),
+                "wall_time_s": s.get("wall_time_s", summ.get("wall_time_s")),
+                "warnings": len(warns) if isinstance(warns, list) else (warns or 0),
+                "flags": "; ".join(flags) if flags else "ok",
+            }
+        )
+    return pd.DataFrame(rows)
+
+
+def _decisions(study: Study) -> pd.DataFrame:
+    acc: dict[str, dict[str, Any]] = {}
+    for r in study.records:
+        if r.run is None:
+            continue
+        summ = r.run.summary
+        for d in c_decisions(summ.get("config")):
+            e = acc.setdefault(
+                d["field"],
+                {
+                    "field": d["field"],
+                    "values": set(),
+                    "runs": 0,
+                    "source": set(),
+                    "description": d["description"],
+                },
+            )
+            e["values"].add(json.dumps(d["value"], default=str))
+            e["source"].add(d["source"])
+            e["runs"] += 1
+        extra = summ.get("decisions")
+        items = extra.items() if isinstance(extra, dict) else enumerate(extra or [])
+        for k, v in items:
+            key = f"summary.decisions.{k}"
+            e = acc.setdefault(
+                key,
+                {
+                    "field": key,
+                    "values": set(),
+                    "runs": 0,
+                    "source": set(),
+                    "description": "from the run's summary.json",
+                },
+            )
+            e["values"].add(json.dumps(v, default=str))
+            e["source"].add("summary.json")
+            e["runs"] += 1
+    rows = [
+        dict(e, values=" | ".join(sorted(e["values"])), source=", ".join(sorted(e["source"])))
+        for e in acc.values()
+    ]
+    return pd.DataFrame(rows, columns=["field", "values", "runs", "source", "description"])
+
+
+def _csv(df: pd.DataFrame, path: Path) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    df.to_csv(path, index=False)
+
+
+def _json_safe(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, np.generic):
+        return _json_safe(v.item())
+    return v
+
+
+def build_report(
+    study_dir: str | Path,
+    *,
+    window: float = 2.0,
+    min_seeds: int = 2,
+    animate: bool = True,
+    animation_frames: int = 160,
+    fps: int = 20,
+    dpi: int = 110,
+) -> Path:
+    """Builds ``STUDY/report/`` (see the module docstring) and returns the path of report.html.
+
+    ``window``: centroid travel per strain window (rc); ``min_seeds``: seeds needed before a
+    verdict other than "inconclusive"; ``animation_frames``: drawn frames per animation;
+    ``dpi``: figure resolution.  Robust to failed, missing and incomplete runs (they are listed
+    and left out of aggregates).
+    """
+    t0 = time.perf_counter()
+    root = Path(study_dir)
+    out = root / "report"
+    for sub in ("figures", "tables", "animations"):
+        (out / sub).mkdir(parents=True, exist_ok=True)
+    study = load_study(root, window=window)
+    t_load = time.perf_counter() - t0
+
+    # figures and their tables
+    fig_items = []
+    for fr in make_figures(study):
+        png = out / "figures" / f"{fr.id}.png"
+        fr.fig.savefig(png, dpi=dpi)
+        tabs = []
+        for name, df in fr.tables.items():
+            _csv(df, out / "tables" / f"{name}.csv")
+            tabs.append(f"tables/{name}.csv")
+        fig_items.append(
+            {
+                "id": fr.id,
+                "title": fr.title,
+                "caption": fr.caption,
+                "png": f"figures/{fr.id}.png",
+                "tables": tabs,
+                "available": fr.available,
+            }
+        )
+        fr.fig.clear()
+
+    # claims
+    claims = build_claims(study, min_seeds=min_seeds)
+    cdf = claims_frame(claims)
+    _csv(cdf, out / "tables" / "claims.csv")
+    # a list of rows (id, claim, paper, ours, verdict ∈ VERDICTS, why, figure, n_min)
+    write_json(
+        out / "claims.json", [{k: _json_safe(v) for k, v in c.as_dict().items()} for c in claims]
+    )
+
+    runs = runs_table(study)
+    _csv(runs, out / "tables" / "runs.csv")
+    quality = quality_table(study)
+    _csv(quality, out / "tables" / "quality.csv")
+    decisions = _decisions(study)
+    _csv(decisions, out / "tables" / "decisions.csv")
+    zone_rows = [
+        dict(run=r.name, width=r.width, seed=r.seed, **r.metrics["zones"])
+        for r in study.complete("constriction")
+    ]
+    _csv(pd.DataFrame(zone_rows), out / "tables" / "zone_speeds.csv")
+
+    # animations
+    t_anim = time.perf_counter()
+    anims = []
+    if animate:
+        for r in study.complete("constriction"):
+            try:
+                p = animate_run(
+                    r.run, out / "animations" / r.name, max_frames=animation_frames, fps=fps
+                )
+                anims.append({"run": r.name, "path": f"animations/{p.name}"})
+            except Exception as exc:  # an animation failure is reported, not fatal
+                anims.append({"run": r.name, "error": f"{type(exc).__name__}: {exc}"})
+    t_anim = time.perf_counter() - t_anim
+
+    wall = (
+        [x for x in quality["wall_time_s"].tolist() if x is not None and math.isfinite(x)]
+        if len(quality)
+        else []
+    )
+    statuses = pd.Series([r.status for r in study.records]).value_counts().to_dict()
+    summary = {
+        "study": study.name,
+        "folder": str(root.resolve()),
+        "created": study.info.get("created"),
+        "runs": len(study.records),
+        "run status": ", ".join(f"{k}: {v}" for k, v in statuses.items()),
+        "constriction widths (complete)": ", ".join(f"{w:g}" for w in study.widths()) or "none",
+        "straight-channel forces (complete)": ", ".join(f"{f:g}" for f in study.forces()) or "none",
+        "seeds per group": _seeds_text(study),
+        "measured simulation wall time, sum over runs (s)": float(np.sum(wall)) if wall else None,
+        "longest run wall time (s)": float(np.max(wall)) if wall else None,
+        "strain window (rc of centroid travel)": window,
+        "front-anchor rule": ANCHOR,
+        "seeds needed for a verdict": min_seeds,
+        "animation format": "mp4 (imageio-ffmpeg)" if ffmpeg_available() else "gif (Pillow)",
+    }
+    if (study.info.get("provenance") or {}).get("synthetic"):
+        summary["NOTE"] = "synthetic study (test data, not a simulation)"
+    if study.info.get("name") == "quick" or any(r.meta.get("quick") for r in study.records):
+        summary["NOTE (quick)"] = (
+            "quick study: scaled channel, short protocol, strong forcing — qualitative only; "
+            "the paper's widths are matched by rank and its body forces only where equal"
+        )
+    prov = {"report": report_provenance(), "study": study.info.get("provenance", {})}
+    run_cfgs = []
+    for r in study.records:
+        summ = dict(r.run.summary) if r.run is not None else {}
+        run_cfgs.append(
+            {
+                "run": r.name,
+                "data": {"study.json entry": r.meta, "summary.json": summ, "error": r.error},
+            }
+        )
+    t_build = time.perf_counter() - t0
+    summary["report build time (s)"] = round(t_build, 2)
+    summary["of which loading + metrics / animations (s)"] = f"{t_load:.2f} / {t_anim:.2f}"
+    run_view = runs[[c for c in RUN_COLUMNS if c in runs.columns]]
+    page = render_html(
+        title=f"mechanopore study report — {study.name}",
+        summary=summary,
+        claims=cdf,
+        figures=fig_items,
+        animations=anims,
+        runs=run_view,
+        quality=quality,
+        provenance=prov,
+        decisions=decisions,
+        run_configs=run_cfgs,
+        report_dir=out,
+    )
+    path = out / "report.html"
+    path.write_text(page, encoding="utf-8")
+    return path
+
+
+def _seeds_text(study: Study) -> str:
+    parts = [f"W={w:g}: {len(study.by_width(w))}" for w in study.widths()]
+    parts += [f"f={f:g}: {len(study.by_force(f))}" for f in study.forces()]
+    return ", ".join(parts) or "none"
