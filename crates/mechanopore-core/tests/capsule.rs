@@ -3,15 +3,6 @@
 mod common;
 use common::*;
 
-fn max_rel_diff(a: &[f64], b: &[f64]) -> f64 {
-    let scale = b.iter().fold(1.0f64, |m, v| m.max(v.abs()));
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max)
-        / scale
-}
-
 /// Cell list + long-pair search + membrane forces = the brute-force oracle, with the capsule
 /// straddling the periodic seam, after the arrays have been permuted.
 #[test]

@@ -166,3 +166,13 @@ pub fn with_capsule(m: &mut Model, s: &mut State, cx: f64, cy: f64, r0: f64, nc:
         bonded_conservative: false,
     });
 }
+
+/// Largest absolute difference relative to the largest magnitude of `b` (at least 1).
+pub fn max_rel_diff(a: &[f64], b: &[f64]) -> f64 {
+    let scale = b.iter().fold(1.0f64, |m, v| m.max(v.abs()));
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
+        / scale
+}

@@ -5,15 +5,6 @@ mod common;
 use common::*;
 use mechanopore_core::{Engine, Error};
 
-fn max_rel_diff(a: &[f64], b: &[f64]) -> f64 {
-    let scale = b.iter().fold(1.0f64, |m, v| m.max(v.abs()));
-    a.iter()
-        .zip(b)
-        .map(|(x, y)| (x - y).abs())
-        .fold(0.0, f64::max)
-        / scale
-}
-
 /// Cell list = brute force, in a periodic box and in a walled channel, after some steps (so the
 /// arrays are permuted and velocities are thermal).
 #[test]
