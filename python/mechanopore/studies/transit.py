@@ -284,6 +284,8 @@ def quiescent_reference(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[s
             "area_series": np.array(areas),
             "mean_bond_series": lengths.mean(axis=1),
             "n_inside": np.array(inside),
+            "isoperimetric": float(np.mean(iso)),
+            "radial_std": float(np.mean(radial)),
             "spring_rest": qcfg.capsule.rest_length(),
             "A0": qcfg.capsule.reference_area(),
         }
