@@ -235,6 +235,7 @@ def quiescent_reference(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[s
             "eq": p.quiescent_equilibrate,
             "avg": p.quiescent_average,
             "every": p.sample_every,
+            "protocol": 2,
             "seed": p.develop_seed,
             "soft": [cfg.run.soft_start_steps, cfg.run.soft_start_dt_factor],
         }
@@ -253,11 +254,18 @@ def quiescent_reference(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[s
                 protocol=dict(cfg.protocol.model_dump(), target_x=box),
             )
         )
-        st = initial_state(qcfg, p.develop_seed)
+        # physics.md §6.1: fill and soft-start the fluid first, then place the capsule in the
+        # relaxed fluid (placing it before the soft start lets the explosive relaxation of the
+        # random start expel interior fluid through the membrane: -1 % area instead of +2 %)
+        fluid = _engine(
+            qcfg.engine_model(p.develop_seed), initial_state(qcfg, p.develop_seed), 0, threads
+        )
+        _soft_start(fluid, qcfg)
+        snap = fluid.snapshot()
+        st = {k: snap[k] for k in ("x", "y", "vx", "vy", "spin", "id", "kind")}
         st, caps = add_capsules(qcfg, st, qcfg.capsule.centres, velocity_field=False)
         model = qcfg.engine_model_with_capsules(p.develop_seed, caps)
-        e = _engine(model, st, 0, threads)
-        _soft_start(e, qcfg)
+        e = _engine(model, st, fluid.step, threads)
         _run(e, p.quiescent_equilibrate, "quiescent equilibration")
         track = CapsuleTracker(caps[0][0], caps[0][1], box)
         lengths, areas, inside, iso, radial = [], [], [], [], []
