@@ -63,9 +63,9 @@ def test_quiescent_capsule_size_long(long_reference):
 
 def test_quiescent_capsule_short(tmp_path):
     """T-11 short: 2000 + 4000 steps; the bond is stretched by thermal zig-zag and interior
-    pressure (+2.2 % in physics.md's reference runs, +0.7 % measured here): within +0.3 … +4 %, the area within ±4 % of
-    A0, and the ring stays a ring (no crumpling: mean bond below +8 %, the literal-reading
-    value is +15.5 %)."""
+    pressure (+2.2 % in physics.md's reference runs, +0.7 % measured here): within +0.3 … +4 %,
+    the area within ±4 % of A0, and the ring stays a ring (no crumpling: mean bond below +4 %;
+    the literal reading, which crumples, gives +15.5 %)."""
     q = _reference(tmp_path, 2000, 4000)
     bond = q["l0_q"] / q["spring_rest"] - 1.0
     area = q["area_q"] / q["A0"] - 1.0
