@@ -43,6 +43,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from mechanopore.studies.sweep import META_COLUMNS
+
 __all__ = [
     "CONFIDENCE",
     "HEADLINE_METRICS",
@@ -89,18 +91,7 @@ HEADLINE_METRICS = (
 )
 
 #: Columns of results.csv that are neither parameters nor metrics.
-_META = {
-    "point",
-    "run_id",
-    "seed",
-    "status",
-    "error",
-    "wall_time_s",
-    "host",
-    "finished_at",
-    "config_hash",
-    "pid",
-}
+_META = {*META_COLUMNS, "pid"}
 #: Columns added by :func:`aggregate` besides the parameters and ``<metric>.<stat>``.
 _AGG_COLUMNS = ("point", "n_runs", "n_complete", "n_failed", "note")
 
