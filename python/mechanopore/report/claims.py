@@ -55,6 +55,11 @@ class Claim:
     def as_dict(self) -> dict:
         return asdict(self)
 
+    @classmethod
+    def no_run(cls, cid: str, label: str, paper: str, why: str, figure: str) -> Claim:
+        """A claim with no run to judge it: inconclusive."""
+        return cls(cid, label, paper, "no run", UNSURE, why, figure, 0)
+
 
 # --------------------------------------------------------------------------------------------
 # verdict primitives
@@ -252,15 +257,8 @@ def _claim_exit_shape(
     cid = f"exit_shape_W{pw:g}"
     label = f"W = {pw:g} exits as a {'/'.join(sorted(accepted))}"
     if w is None:
-        return Claim(
-            cid,
-            label,
-            paper,
-            "no run",
-            UNSURE,
-            f"no complete run at W = {pw:g}",
-            "fig10_shapes_events",
-            0,
+        return Claim.no_run(
+            cid, label, paper, f"no complete run at W = {pw:g}", "fig10_shapes_events"
         )
     recs = study.by_width(w)
     classes = [r.scalars.get("shape_exit") for r in recs]
@@ -334,15 +332,8 @@ def _claim_straight_shape(
     label = f"Straight channel, f = {f:g}: {' or '.join(sorted(accepted))}"
     fs = study.nearest_force(f)
     if fs is None:
-        return Claim(
-            cid,
-            label,
-            paper,
-            "no run",
-            UNSURE,
-            f"no complete straight run at f = {f:g}",
-            "fig05_straight_shapes",
-            0,
+        return Claim.no_run(
+            cid, label, paper, f"no complete straight run at f = {f:g}", "fig05_straight_shapes"
         )
     recs = study.by_force(fs)
     classes = [r.scalars.get("shape_steady") for r in recs]
@@ -373,15 +364,8 @@ def _claim_constant_speed(study: Study, min_seeds: int) -> Claim:
     paper = "“it is observed that it is transported at constant speed” (Fig. 6)"
     fs = study.nearest_force(0.06)
     if fs is None:
-        return Claim(
-            cid,
-            label,
-            paper,
-            "no run",
-            UNSURE,
-            "no complete straight run at f = 0.06",
-            "fig06_straight_snapshots",
-            0,
+        return Claim.no_run(
+            cid, label, paper, "no complete straight run at f = 0.06", "fig06_straight_snapshots"
         )
     recs = study.by_force(fs)
     cv = _stat(recs, "speed_cv")
