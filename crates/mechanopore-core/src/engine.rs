@@ -411,6 +411,40 @@ impl<'a> PairCtx<'a> {
     }
 }
 
+/// The engine's worker threads. With one thread the work runs on the calling thread: handing it
+/// to a one-thread rayon pool costs two thread wake-ups per parallel region (about 6 % of a
+/// one-thread step, measured). Chunks are evaluated and collected in index order either way, so
+/// results do not depend on the thread count.
+struct Pool(Option<rayon::ThreadPool>);
+
+impl Pool {
+    fn new(threads: usize) -> Result<Self> {
+        if threads <= 1 {
+            return Ok(Pool(None));
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map(|p| Pool(Some(p)))
+            .map_err(|e| invalid_model("threads", e.to_string()))
+    }
+
+    /// `f(0), …, f(count − 1)`, in parallel where there are threads, collected in index order.
+    fn map<R: Send, F: Fn(usize) -> R + Sync + Send>(&self, count: usize, f: F) -> Vec<R> {
+        match &self.0 {
+            None => (0..count).map(f).collect(),
+            Some(p) => p.install(|| (0..count).into_par_iter().map(f).collect()),
+        }
+    }
+
+    fn for_each<F: Fn(usize) + Sync + Send>(&self, count: usize, f: F) {
+        match &self.0 {
+            None => (0..count).for_each(f),
+            Some(p) => p.install(|| (0..count).into_par_iter().for_each(f)),
+        }
+    }
+}
+
 /// A running simulation.
 pub struct Engine {
     model: Model,
@@ -421,7 +455,7 @@ pub struct Engine {
     walls: Walls,
     grid: Grid,
     strips: Vec<(usize, usize)>,
-    pool: rayon::ThreadPool,
+    pool: Pool,
     threads: usize,
     max_disp2: f64,
     st: State,
@@ -561,10 +595,7 @@ impl Engine {
             ncy,
             model.wall.r_cut + 0.5 * cut,
         );
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map_err(|e| invalid_model("threads", e.to_string()))?;
+        let pool = Pool::new(threads)?;
         let min_cut = model
             .pairs
             .iter()
@@ -831,93 +862,103 @@ impl Engine {
             SyncPtr(st.torque.as_mut_ptr()),
         );
         let ids = &st.id;
-        let results: Vec<(u64, Option<Error>)> = self.pool.install(|| {
-            (0..n.div_ceil(CHUNK))
-                .into_par_iter()
-                .map(|c| {
-                    let mut crossed = 0u64;
-                    for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                        // SAFETY: chunks are disjoint index ranges.
-                        unsafe {
-                            let (x, y, vx, vy) = (p.0.at(i), p.1.at(i), p.2.at(i), p.3.at(i));
-                            let (w, fx, fy, tq) = (p.4.at(i), p.5.at(i), p.6.at(i), p.7.at(i));
-                            let ddx = dt * *vx + half_dt2_m * *fx;
-                            let ddy = dt * *vy + half_dt2_m * *fy;
-                            let d2 = ddx * ddx + ddy * ddy;
-                            if d2.is_nan() || d2 > max_disp2 {
-                                let msg = if d2.is_finite() {
-                                    format!("moved {:.3} in one step (limit {:.3})", d2.sqrt(), max_disp2.sqrt())
-                                } else {
-                                    "position, velocity or force is not finite".to_string()
-                                };
-                                return (crossed, Some(Error::BlowUp { step: step + 1, id: ids[i], message: msg }));
+        let results: Vec<(u64, Option<Error>)> = self.pool.map(n.div_ceil(CHUNK), |c| {
+            let mut crossed = 0u64;
+            for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                // SAFETY: chunks are disjoint index ranges.
+                unsafe {
+                    let (x, y, vx, vy) = (p.0.at(i), p.1.at(i), p.2.at(i), p.3.at(i));
+                    let (w, fx, fy, tq) = (p.4.at(i), p.5.at(i), p.6.at(i), p.7.at(i));
+                    let ddx = dt * *vx + half_dt2_m * *fx;
+                    let ddy = dt * *vy + half_dt2_m * *fy;
+                    let d2 = ddx * ddx + ddy * ddy;
+                    if d2.is_nan() || d2 > max_disp2 {
+                        let msg = if d2.is_finite() {
+                            format!(
+                                "moved {:.3} in one step (limit {:.3})",
+                                d2.sqrt(),
+                                max_disp2.sqrt()
+                            )
+                        } else {
+                            "position, velocity or force is not finite".to_string()
+                        };
+                        return (
+                            crossed,
+                            Some(Error::BlowUp {
+                                step: step + 1,
+                                id: ids[i],
+                                message: msg,
+                            }),
+                        );
+                    }
+                    let mut nx = *x + ddx;
+                    let mut ny = *y + ddy;
+                    if has_walls {
+                        let mut deepest: Option<(f64, f64, f64)> = None;
+                        walls.for_each_nearest(nx, ny, |near| {
+                            if near.signed < 0.0 && deepest.is_none_or(|d| near.signed < d.0) {
+                                deepest = Some((near.signed, near.wx, near.wy));
                             }
-                            let mut nx = *x + ddx;
-                            let mut ny = *y + ddy;
-                            if has_walls {
-                                let mut deepest: Option<(f64, f64, f64)> = None;
-                                walls.for_each_nearest(nx, ny, |near| {
-                                    if near.signed < 0.0 && deepest.is_none_or(|d| near.signed < d.0) {
-                                        deepest = Some((near.signed, near.wx, near.wy));
-                                    }
-                                });
-                                if let Some((_, wx, wy)) = deepest {
-                                    // mirror through the nearest wall point, bounce back
-                                    nx = 2.0 * wx - nx;
-                                    ny = 2.0 * wy - ny;
-                                    *vx = -*vx;
-                                    *vy = -*vy;
-                                    *w = -*w;
-                                    *fx = -*fx;
-                                    *fy = -*fy;
-                                    *tq = -*tq;
-                                    crossed += 1;
-                                    let mut still = false;
-                                    walls.for_each_nearest(nx, ny, |near| still |= near.signed < 0.0);
-                                    if still {
-                                        return (
-                                            crossed,
-                                            Some(Error::BlowUp {
-                                                step: step + 1,
-                                                id: ids[i],
-                                                message: format!("still inside a wall at ({nx}, {ny}) after mirroring"),
-                                            }),
-                                        );
-                                    }
-                                }
-                            }
-                            if nx >= lx {
-                                nx -= lx;
-                            } else if nx < 0.0 {
-                                nx += lx;
-                            }
-                            if periodic_y {
-                                if ny >= ly {
-                                    ny -= ly;
-                                } else if ny < 0.0 {
-                                    ny += ly;
-                                }
-                            } else if !(-1.0..=ly + 1.0).contains(&ny) || walls.is_solid(walls.cell_of(nx, ny)) {
+                        });
+                        if let Some((_, wx, wy)) = deepest {
+                            // mirror through the nearest wall point, bounce back
+                            nx = 2.0 * wx - nx;
+                            ny = 2.0 * wy - ny;
+                            *vx = -*vx;
+                            *vy = -*vy;
+                            *w = -*w;
+                            *fx = -*fx;
+                            *fy = -*fy;
+                            *tq = -*tq;
+                            crossed += 1;
+                            let mut still = false;
+                            walls.for_each_nearest(nx, ny, |near| still |= near.signed < 0.0);
+                            if still {
                                 return (
                                     crossed,
                                     Some(Error::BlowUp {
                                         step: step + 1,
                                         id: ids[i],
-                                        message: format!("left the fluid region, now at ({nx}, {ny})"),
+                                        message: format!(
+                                            "still inside a wall at ({nx}, {ny}) after mirroring"
+                                        ),
                                     }),
                                 );
                             }
-                            // guard the wrap against round-off to exactly lx
-                            if nx >= lx {
-                                nx = 0.0;
-                            }
-                            *x = nx;
-                            *y = ny;
                         }
                     }
-                    (crossed, None)
-                })
-                .collect()
+                    if nx >= lx {
+                        nx -= lx;
+                    } else if nx < 0.0 {
+                        nx += lx;
+                    }
+                    if periodic_y {
+                        if ny >= ly {
+                            ny -= ly;
+                        } else if ny < 0.0 {
+                            ny += ly;
+                        }
+                    } else if !(-1.0..=ly + 1.0).contains(&ny)
+                        || walls.is_solid(walls.cell_of(nx, ny))
+                    {
+                        return (
+                            crossed,
+                            Some(Error::BlowUp {
+                                step: step + 1,
+                                id: ids[i],
+                                message: format!("left the fluid region, now at ({nx}, {ny})"),
+                            }),
+                        );
+                    }
+                    // guard the wrap against round-off to exactly lx
+                    if nx >= lx {
+                        nx = 0.0;
+                    }
+                    *x = nx;
+                    *y = ny;
+                }
+            }
+            (crossed, None)
         });
         for (c, err) in results {
             self.crossings += c;
@@ -990,29 +1031,27 @@ impl Engine {
             SyncPtr(w.fy.as_mut_ptr()),
             SyncPtr(w.tq.as_mut_ptr()),
         );
-        self.pool.install(|| {
-            (0..n.div_ceil(CHUNK)).into_par_iter().for_each(|c| {
-                for k in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                    let i = order[k] as usize;
-                    // SAFETY: chunks are disjoint ranges of k.
-                    unsafe {
-                        *wp.0.at(k) = st.x[i];
-                        *wp.1.at(k) = st.y[i];
-                        *wp.2.at(k) = st.vx[i] + km * st.fx[i];
-                        *wp.3.at(k) = st.vy[i] + km * st.fy[i];
-                        *wp.4.at(k) = if spin_on {
-                            st.spin[i] + ki * st.torque[i]
-                        } else {
-                            0.0
-                        };
-                        *wp.5.at(k) = st.id[i];
-                        *wp.6.at(k) = st.kind[i];
-                        *wp.7.at(k) = 0.0;
-                        *wp.8.at(k) = 0.0;
-                        *wp.9.at(k) = 0.0;
-                    }
+        self.pool.for_each(n.div_ceil(CHUNK), |c| {
+            for k in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                let i = order[k] as usize;
+                // SAFETY: chunks are disjoint ranges of k.
+                unsafe {
+                    *wp.0.at(k) = st.x[i];
+                    *wp.1.at(k) = st.y[i];
+                    *wp.2.at(k) = st.vx[i] + km * st.fx[i];
+                    *wp.3.at(k) = st.vy[i] + km * st.fy[i];
+                    *wp.4.at(k) = if spin_on {
+                        st.spin[i] + ki * st.torque[i]
+                    } else {
+                        0.0
+                    };
+                    *wp.5.at(k) = st.id[i];
+                    *wp.6.at(k) = st.kind[i];
+                    *wp.7.at(k) = 0.0;
+                    *wp.8.at(k) = 0.0;
+                    *wp.9.at(k) = 0.0;
                 }
-            })
+            }
         });
         // pair forces, two phases of strips
         let r2_max = self
@@ -1044,23 +1083,19 @@ impl Engine {
         let transverse = self.transverse;
         let mut strip_virial = vec![0.0; strips.len()];
         for phase in 0..2 {
-            let v: Vec<(usize, f64)> = self.pool.install(|| {
-                strips
-                    .par_iter()
-                    .enumerate()
-                    .filter(|(s, _)| s % 2 == phase)
-                    .map(|(s, &(c0, c1))| {
-                        let v = if transverse {
-                            ctx.strip::<true>(c0, c1, &out)
-                        } else {
-                            ctx.strip::<false>(c0, c1, &out)
-                        };
-                        (s, v)
-                    })
-                    .collect()
-            });
-            for (s, val) in v {
-                strip_virial[s] = val;
+            // strips phase, phase + 2, phase + 4, ...
+            let v: Vec<f64> = self
+                .pool
+                .map(strips.len().saturating_sub(phase).div_ceil(2), |t| {
+                    let (c0, c1) = strips[phase + 2 * t];
+                    if transverse {
+                        ctx.strip::<true>(c0, c1, &out)
+                    } else {
+                        ctx.strip::<false>(c0, c1, &out)
+                    }
+                });
+            for (t, val) in v.into_iter().enumerate() {
+                strip_virial[phase + 2 * t] = val;
             }
         }
         let mut virial: f64 = strip_virial.iter().sum();
@@ -1072,55 +1107,44 @@ impl Engine {
         let bf = self.model.body_force;
         let (seed, step, noise) = (self.model.seed, self.step, self.model.noise);
         let work = &self.work;
-        let wall_virial: Vec<f64> = self.pool.install(|| {
-            (0..n.div_ceil(CHUNK))
-                .into_par_iter()
-                .map(|c| {
-                    let mut v = 0.0;
-                    for k in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                        let (mut fx, mut fy, mut tq) = (bf[0], bf[1], 0.0);
-                        if has_walls {
-                            let (px, py) = (work.x[k], work.y[k]);
-                            walls.for_each_nearest(px, py, |near| {
-                                let h = near.signed;
-                                if h > 0.0 && h < wall.r_cut {
-                                    let ctr = [
-                                        work.id[k],
-                                        near.polyline,
-                                        step as u32,
-                                        (step >> 32) as u32,
-                                    ];
-                                    let words =
-                                        rng::philox4x32_10(ctr, rng::key(seed, Stream::Wall));
-                                    let (xi1, xi2) = rng::unit_pair(noise, words);
-                                    let f = wall_force(
-                                        &wall,
-                                        px - near.wx,
-                                        py - near.wy,
-                                        h,
-                                        work.vx[k],
-                                        work.vy[k],
-                                        work.spin[k],
-                                        xi1,
-                                        xi2,
-                                    );
-                                    fx += f.fx;
-                                    fy += f.fy;
-                                    tq += f.torque;
-                                    v += f.virial;
-                                }
-                            });
+        let wall_virial: Vec<f64> = self.pool.map(n.div_ceil(CHUNK), |c| {
+            let mut v = 0.0;
+            for k in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                let (mut fx, mut fy, mut tq) = (bf[0], bf[1], 0.0);
+                if has_walls {
+                    let (px, py) = (work.x[k], work.y[k]);
+                    walls.for_each_nearest(px, py, |near| {
+                        let h = near.signed;
+                        if h > 0.0 && h < wall.r_cut {
+                            let ctr = [work.id[k], near.polyline, step as u32, (step >> 32) as u32];
+                            let words = rng::philox4x32_10(ctr, rng::key(seed, Stream::Wall));
+                            let (xi1, xi2) = rng::unit_pair(noise, words);
+                            let f = wall_force(
+                                &wall,
+                                px - near.wx,
+                                py - near.wy,
+                                h,
+                                work.vx[k],
+                                work.vy[k],
+                                work.spin[k],
+                                xi1,
+                                xi2,
+                            );
+                            fx += f.fx;
+                            fy += f.fy;
+                            tq += f.torque;
+                            v += f.virial;
                         }
-                        // SAFETY: chunks are disjoint ranges of k; pair phases are finished.
-                        unsafe {
-                            *out.fx.at(k) += fx;
-                            *out.fy.at(k) += fy;
-                            *out.tq.at(k) += tq;
-                        }
-                    }
-                    v
-                })
-                .collect()
+                    });
+                }
+                // SAFETY: chunks are disjoint ranges of k; pair phases are finished.
+                unsafe {
+                    *out.fx.at(k) += fx;
+                    *out.fy.at(k) += fy;
+                    *out.tq.at(k) += tq;
+                }
+            }
+            v
         });
         virial += wall_virial.iter().sum::<f64>();
         self.virial = virial;
@@ -1231,25 +1255,23 @@ impl Engine {
         );
         let order = &self.order;
         let w = &self.work;
-        self.pool.install(|| {
-            (0..n.div_ceil(CHUNK)).into_par_iter().for_each(|c| {
-                for k in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                    let i = order[k] as usize;
-                    // SAFETY: order is a permutation, so each i is written by one k only.
-                    unsafe {
-                        *p.0.at(i) += half_dt * (*p.3.at(i) + w.fx[k]) * inv_m;
-                        *p.1.at(i) += half_dt * (*p.4.at(i) + w.fy[k]) * inv_m;
-                        *p.3.at(i) = w.fx[k];
-                        *p.4.at(i) = w.fy[k];
-                        if spin_on {
-                            *p.2.at(i) += half_dt * (*p.5.at(i) + w.tq[k]) * inv_i;
-                            *p.5.at(i) = w.tq[k];
-                        } else {
-                            *p.5.at(i) = 0.0;
-                        }
+        self.pool.for_each(n.div_ceil(CHUNK), |c| {
+            for k in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                let i = order[k] as usize;
+                // SAFETY: order is a permutation, so each i is written by one k only.
+                unsafe {
+                    *p.0.at(i) += half_dt * (*p.3.at(i) + w.fx[k]) * inv_m;
+                    *p.1.at(i) += half_dt * (*p.4.at(i) + w.fy[k]) * inv_m;
+                    *p.3.at(i) = w.fx[k];
+                    *p.4.at(i) = w.fy[k];
+                    if spin_on {
+                        *p.2.at(i) += half_dt * (*p.5.at(i) + w.tq[k]) * inv_i;
+                        *p.5.at(i) = w.tq[k];
+                    } else {
+                        *p.5.at(i) = 0.0;
                     }
                 }
-            })
+            }
         });
     }
 
