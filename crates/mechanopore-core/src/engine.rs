@@ -1053,9 +1053,11 @@ impl Engine {
                 }
             }
         });
-        // pair forces, two phases of strips
+        // pair forces, two phases of strips; the scan accepts pairs within the largest cutoff of
+        // the cell loop (long pairs are masked there, so they must not widen it: a capsule's
+        // rc = 1.5 would more than double the pairs evaluated and then masked)
         let r2_max = self
-            .params
+            .grid_params
             .iter()
             .map(|p| p.r_cut * p.r_cut)
             .fold(0.0, f64::max);
