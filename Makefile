@@ -4,6 +4,8 @@
 #   make test      the same set-up, then rustfmt, clippy, ruff, cargo test and pytest
 #   make validate  the long physics validation runs (pytest -m validation)
 #   make bench     engine vs LAMMPS benchmark (bench/RESULTS.md)
+#   make sweep     the example width sweep (examples/sweep_width.toml) and its report
+#                  (MAX_STRAIN=0.5 adds the best width under that viability limit)
 
 PYTHON ?= python3
 VENV   ?= .venv
@@ -14,7 +16,7 @@ DEPS   := "maturin>=1.7,<2" "numpy>=1.24" "scipy>=1.10" "matplotlib>=3.7" "pydan
           "imageio>=2.30" "imageio-ffmpeg>=0.4.9" \
           "dask[distributed]>=2024.1"
 
-.PHONY: setup build study example test validate bench fmt lint clean
+.PHONY: setup build study sweep example test validate bench fmt lint clean
 
 $(STAMP): Makefile pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -30,6 +32,12 @@ build: setup
 study: build
 	$(VENV)/bin/mechanopore study paper --out study --jobs 2
 	@echo "report: study/report/report.html"
+
+sweep: build
+	$(VENV)/bin/mechanopore sweep examples/sweep_width.toml --out sweeps/width --jobs 2 \
+	    $(if $(wildcard study/study.json),--reuse study)
+	$(VENV)/bin/mechanopore report sweeps/width $(if $(MAX_STRAIN),--max-strain $(MAX_STRAIN))
+	@echo "report: sweeps/width/report.html"
 
 example: build
 	$(VENV)/bin/mechanopore run examples/poiseuille.toml --out runs/poiseuille --no-progress

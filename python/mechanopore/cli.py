@@ -94,7 +94,9 @@ def run(
 
 @app.command()
 def transit(
-    config: Path = typer.Argument(..., help="Transit configuration (TOML) with a [capsule]."),
+    config: Path = typer.Argument(
+        ..., help="Transit configuration (TOML) with a \\[capsule] section."
+    ),
     out_dir: Path = typer.Option(..., "--out", help="Run folder."),
     seed: int | None = typer.Option(None, "--seed", min=0, max=2**32 - 1, help="Run seed."),
     threads: int | None = typer.Option(None, "--threads", min=1, help="Engine threads."),
@@ -165,6 +167,12 @@ def sweep(
     ),
     threads_per_run: int = typer.Option(1, "--threads-per-run", min=1, help="Engine threads."),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress display."),
+    reuse: list[Path] = typer.Option(
+        [],
+        "--reuse",
+        help="Folder (a study, another sweep) whose complete runs of identical configuration "
+        "and seed are copied instead of recomputed; may be given more than once.",
+    ),
 ) -> None:
     """Run a parameter sweep: every point and seed in its own folder, rows gathered as they
     finish into results.csv; a rerun skips finished runs."""
@@ -182,6 +190,7 @@ def sweep(
             cluster=cluster,
             progress=progress,
             threads_per_run=threads_per_run,
+            reuse=reuse,
         )
     except SweepConfigError as exc:
         err.print(f"[bold red]error in sweep[/]\n{exc}", highlight=False)

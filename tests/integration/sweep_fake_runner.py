@@ -19,6 +19,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from mechanopore.config import dump_config
+
 
 def _control(out_dir: Path) -> dict[str, Any]:
     path = out_dir.parent.parent / "fake_control.json"
@@ -52,6 +54,7 @@ def run(cfg, out_dir, *, seed, progress=False, flow_cache=None):
         raise RuntimeError(f"fake failure at W = {width:g}")
     result = {"width": width, "seed": seed, "metrics": fake_metrics(width, seed)}
     (out_dir / "result.json").write_text(json.dumps(result))
+    dump_config(cfg, out_dir / "config.toml")  # as run_transit does (what --reuse matches)
     summary = {
         "status": "complete",
         "seed": seed,

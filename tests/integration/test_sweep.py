@@ -188,6 +188,82 @@ def test_local_sweep_end_to_end(tmp_path):
         run_sweep(changed, out, jobs=1, progress=False)
 
 
+# ------------------------------------------------------------------------------------ reuse
+
+
+def test_reuse_copies_identical_runs_and_computes_the_rest(tmp_path):
+    first = tmp_path / "first"
+    run_sweep(write_sweep(tmp_path, widths=(8, 12), seeds=(1, 2)), first, progress=False)
+    (first / "flow_cache").mkdir(exist_ok=True)
+    np.savez(first / "flow_cache" / "flow_0123456789abcdef.npz", x=np.arange(3.0))
+
+    # a wider sweep with a new width and a new seed: every run of the first sweep that it
+    # contains is copied, the others are computed
+    wider = write_sweep(tmp_path, name="wider.toml", widths=(8, 12, 16), seeds=(1, 2, 3))
+    with pytest.raises(SweepError, match="not a folder"):
+        run_sweep(wider, tmp_path / "third", progress=False, reuse=[tmp_path / "nowhere"])
+    out = tmp_path / "second"
+    result = run_sweep(wider, out, progress=False, reuse=[first])
+    reused = [run_id(w, s) for w in (8, 12) for s in (1, 2)]
+    assert result.ok and sorted(result.reused) == sorted(reused)
+    for rid in reused:
+        folder = out / "runs" / rid
+        assert json.loads((folder / "reused_from.json").read_text())["source"] == str(
+            (first / "runs" / rid).resolve()
+        )
+        # copied, not recomputed: the log holds the first sweep's call and the quick return
+        assert len(calls(out, rid)) == 2 and calls(out, rid)[0] == calls(first, rid)[0]
+    for rid in (run_id(16, 1), run_id(8, 3)):
+        assert not (out / "runs" / rid / "reused_from.json").exists()
+        assert len(calls(out, rid)) == 1
+    table = pd.read_csv(out / "results.csv")
+    for _, row in table.iterrows():
+        expected = sweep_fake_runner.fake_metrics(row[WIDTH], row["seed"])
+        assert row["peak_max_strain"] == pytest.approx(expected["peak_max_strain"])
+    assert (out / "flow_cache" / "flow_0123456789abcdef.npz").is_file()
+
+
+def test_reuse_never_matches_another_seed_or_setting(tmp_path):
+    from mechanopore.config import dump_config, load_config
+    from mechanopore.studies.reuse import index_complete_runs, reuse_runs
+
+    cfg = load_config(BASE).with_overrides(seed=1)
+    done = tmp_path / "done" / "r"
+    done.mkdir(parents=True)
+    dump_config(cfg, done / "config.toml")
+    (done / "summary.json").write_text(json.dumps({"status": "complete"}))
+    unfinished = tmp_path / "done" / "u"
+    unfinished.mkdir()
+    dump_config(cfg.with_overrides(seed=5), unfinished / "config.toml")
+    (unfinished / "summary.json").write_text(json.dumps({"status": "incomplete"}))
+    assert list(index_complete_runs([tmp_path / "done"]).values()) == [done.resolve()]
+
+    data = cfg.model_dump(mode="json", by_alias=True)
+    threads = json.loads(json.dumps(data))
+    threads["run"]["threads"] = 7  # the thread count never changes a trajectory
+    other_seed = json.loads(json.dumps(data))
+    other_seed["run"]["seed"] = 2
+    other_field = json.loads(json.dumps(data))
+    other_field["flow"]["body_force"] = 0.07
+    unfinished_seed = json.loads(json.dumps(data))
+    unfinished_seed["run"]["seed"] = 5
+    tasks = [
+        (name, d, tmp_path / "new" / name)
+        for name, d in [
+            ("threads", threads),
+            ("seed", other_seed),
+            ("field", other_field),
+            ("unfinished", unfinished_seed),
+        ]
+    ]
+    copied = reuse_runs(tasks, [tmp_path / "done"])
+    assert copied == {"threads": done.resolve()}
+    assert (tmp_path / "new" / "threads" / "config.toml").is_file()
+    assert not (tmp_path / "new" / "seed").exists()
+    with pytest.raises(FileNotFoundError, match="not a folder"):
+        index_complete_runs([tmp_path / "missing"])
+
+
 # -------------------------------------------------------------------------------- failures
 
 

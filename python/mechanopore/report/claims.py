@@ -125,7 +125,7 @@ def categorical(classes: Sequence[str | None], accepted: set[str], min_seeds: in
 def _point_order(a: Stat, b: Stat) -> str:
     if a.n == 0 or b.n == 0 or not (math.isfinite(a.mean) and math.isfinite(b.mean)):
         return "no data"
-    return "agree" if a.mean > b.mean else "disagree"
+    return "agrees" if a.mean > b.mean else "disagrees"
 
 
 # --------------------------------------------------------------------------------------------
@@ -237,15 +237,21 @@ def _claim_mid_largest(
         )
     vs = [greater(stats[mid], stats[o], min_seeds) for o in others if o is not None]
     v = combine(vs)
-    pts = [_point_order(stats[mid], stats[o]) for o in others if o is not None]
+    pts = [
+        f"{_wl(mid)} > {_wl(o)}: {_point_order(stats[mid], stats[o])}"
+        for o in others
+        if o is not None
+    ]
     if v == HOLDS:
         why = f"{_wl(mid)} exceeds the other widths with non-overlapping 95 % CIs" + note
     elif v == FAILS:
         why = f"another width is larger than {_wl(mid)} with non-overlapping CIs" + note
     elif min(stats[w].n for w in stats) < min_seeds:
-        why = f"single seed in a group: no CI; point values {'/'.join(pts)} with the paper" + note
+        why = (
+            f"single seed in a group: no CI; point values ({'; '.join(pts)} with the paper)" + note
+        )
     else:
-        why = f"CIs overlap; point values {'/'.join(pts)} with the paper" + note
+        why = f"CIs overlap; point values ({'; '.join(pts)} with the paper)" + note
     return Claim(cid, label, paper, ours, v, why, fig, _nmin(study, wmap))
 
 

@@ -74,6 +74,7 @@ from mechanopore.studies.executors import (
     make_executor,
     resolve_callable,
 )
+from mechanopore.studies.reuse import reuse_caches, reuse_runs
 
 __all__ = [
     "DEFAULT_LOADER",
@@ -762,7 +763,8 @@ class SweepResult:
         skipped: runs already complete before this call (not rerun);
         not_run: runs with no row (not started because the sweep was stopped);
         interrupted: the sweep was stopped by Ctrl-C;
-        elapsed_s: wall time of this call; warnings: things worth telling the user.
+        elapsed_s: wall time of this call; warnings: things worth telling the user;
+        reused: run ids copied from complete runs of identical configuration (``reuse``).
     """
 
     out_dir: Path
@@ -779,6 +781,7 @@ class SweepResult:
     elapsed_s: float
     executor: str = ""
     warnings: list[str] = field(default_factory=list)
+    reused: list[str] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
@@ -872,6 +875,7 @@ def run_sweep(
     progress: bool = True,
     threads_per_run: int = 1,
     interrupt: Interrupt | None = None,
+    reuse: Sequence[str | os.PathLike] = (),
 ) -> SweepResult:
     """Run every (point, seed) of a sweep into ``out_dir``; resumable.
 
@@ -886,6 +890,11 @@ def run_sweep(
         threads_per_run: ``run.threads`` of each run and ``RAYON_NUM_THREADS`` (default 1).
         interrupt: the Ctrl-C flags (default: a fresh one, installed as the SIGINT handler
             while the sweep runs when called from the main thread).
+        reuse: folders (a study, another sweep) searched for complete runs of identical
+            configuration and seed; those are copied instead of recomputed, and their developed
+            flows are copied into the flow cache (:mod:`mechanopore.studies.reuse`: a run
+            folder is reusable when its runner wrote ``config.toml`` and a complete
+            ``summary.json``, as the default runner does).
 
     Returns:
         A :class:`SweepResult`. Failing runs do not raise: they are rows with
@@ -913,7 +922,22 @@ def run_sweep(
     store.write_provenance()
     runs = sweep.runs
     skipped = sum(store.is_complete(r) for r in runs)
-    todo = [r for r in runs if not store.is_complete(r)]
+    # submitted seed-major: every point gets its first seed before any point gets a second, so
+    # a sweep stopped part-way still spans the whole parameter range (the table keeps sweep order)
+    seed_rank = {s: k for k, s in enumerate(sweep.seeds)}
+    todo = sorted(
+        (r for r in runs if not store.is_complete(r)),
+        key=lambda r: (seed_rank[r.seed], r.point.index),
+    )
+    reused: dict[str, Path] = {}
+    if reuse and todo:
+        try:
+            if sweep.config.flow_cache:
+                reuse_caches(reuse, out / "flow_cache")
+            tasks0 = [store.task(r) for r in todo]
+            reused = reuse_runs(((t.run_id, t.config, t.folder) for t in tasks0), reuse)
+        except FileNotFoundError as exc:
+            raise SweepError(str(exc)) from exc
     results_csv = store.write_csv()
     warnings: list[str] = []
     if store.foreign:
@@ -941,6 +965,11 @@ def run_sweep(
         with executor, display, interrupt.installed():
             if skipped:
                 display.log(f"{skipped} of {len(runs)} runs already complete in {out}; skipped")
+            if reused:
+                display.log(
+                    f"{len(reused)} run(s) copied from complete runs of identical configuration "
+                    "(see reused_from.json in their folders)"
+                )
             tasks = [store.task(r) for r in todo]
             stop_noted = False
 
@@ -984,4 +1013,5 @@ def run_sweep(
         elapsed_s=time.monotonic() - t0,
         executor=description,
         warnings=warnings,
+        reused=sorted(reused),
     )
