@@ -223,6 +223,21 @@ def test_reuse_copies_identical_runs_and_computes_the_rest(tmp_path):
     assert (out / "flow_cache" / "flow_0123456789abcdef.npz").is_file()
 
 
+def test_runs_start_seed_by_seed(tmp_path):
+    # every width once before any width twice (a stopped sweep spans all widths); the table
+    # keeps point order
+    out = tmp_path / "out"
+    run_sweep(write_sweep(tmp_path), out, jobs=1, progress=False)
+    started = {}
+    for w in (8, 12, 16):
+        for s in (1, 2):
+            line = (out / "runs" / run_id(w, s) / "calls.log").read_text().split()
+            started[run_id(w, s)] = float(line[1])
+    assert sorted(started, key=started.get) == [run_id(w, s) for s in (1, 2) for w in (8, 12, 16)]
+    table = pd.read_csv(out / "results.csv")
+    assert table["run_id"].tolist() == [run_id(w, s) for w in (8, 12, 16) for s in (1, 2)]
+
+
 def test_reuse_never_matches_another_seed_or_setting(tmp_path):
     from mechanopore.config import dump_config, load_config
     from mechanopore.studies.reuse import index_complete_runs, reuse_runs
