@@ -196,6 +196,7 @@ def test_reuse_copies_identical_runs_and_computes_the_rest(tmp_path):
     run_sweep(write_sweep(tmp_path, widths=(8, 12), seeds=(1, 2)), first, progress=False)
     (first / "flow_cache").mkdir(exist_ok=True)
     np.savez(first / "flow_cache" / "flow_0123456789abcdef.npz", x=np.arange(3.0))
+    np.savez(first / "runs" / run_id(8, 1) / "flow_fields.npz", x=np.arange(3.0))  # not cache
 
     # a wider sweep with a new width and a new seed: every run of the first sweep that it
     # contains is copied, the others are computed
@@ -221,6 +222,7 @@ def test_reuse_copies_identical_runs_and_computes_the_rest(tmp_path):
         expected = sweep_fake_runner.fake_metrics(row[WIDTH], row["seed"])
         assert row["peak_max_strain"] == pytest.approx(expected["peak_max_strain"])
     assert (out / "flow_cache" / "flow_0123456789abcdef.npz").is_file()
+    assert not (out / "flow_cache" / "flow_fields.npz").exists()
 
 
 def test_runs_start_seed_by_seed(tmp_path):

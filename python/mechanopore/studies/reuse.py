@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import time
 from collections.abc import Iterable, Mapping
@@ -27,6 +28,9 @@ from typing import Any
 from mechanopore.config import ConfigError, RunConfig, load_config, parse_config
 
 CACHE_PATTERNS = ("flow_*.npz", "quiescent_*.npz")
+# the cache's own names: <what>_<16 hex digits of the configuration hash>.npz (a run folder's
+# flow_fields.npz is not one)
+CACHE_NAME = re.compile(r"^(flow|quiescent)_[0-9a-f]{16}\.npz$")
 
 
 def config_key(cfg: RunConfig | Mapping[str, Any]) -> str:
@@ -120,7 +124,11 @@ def reuse_caches(folders: Iterable[str | os.PathLike], cache: str | os.PathLike)
         for pattern in CACHE_PATTERNS:
             for f in sorted(Path(root).expanduser().rglob(pattern)):
                 target = cache / f.name
-                if target.exists() or f.parent.resolve() == cache.resolve():
+                if (
+                    not CACHE_NAME.match(f.name)
+                    or target.exists()
+                    or f.parent.resolve() == cache.resolve()
+                ):
                     continue
                 cache.mkdir(parents=True, exist_ok=True)
                 tmp = cache / f".{f.name}.reuse-tmp"
