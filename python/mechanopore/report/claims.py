@@ -441,7 +441,7 @@ def _claim_persistence(study: Study, min_seeds: int) -> Claim:
     vs = [greater(stats[b], stats[a], min_seeds) for a, b in zip(ws[:-1], ws[1:], strict=True)]
     v = combine(vs)
     pts = [
-        "agree" if stats[b].mean > stats[a].mean else "disagree"
+        f"{_wl(b)} > {_wl(a)}: " + ("agrees" if stats[b].mean > stats[a].mean else "disagrees")
         for a, b in zip(ws[:-1], ws[1:], strict=True)
     ]
     if v == HOLDS:
@@ -449,7 +449,10 @@ def _claim_persistence(study: Study, min_seeds: int) -> Claim:
     elif v == FAILS:
         why = "a wider constriction has a significantly shorter FWHM"
     else:
-        why = f"not separated at 95 % (or single seed); consecutive pairs {'/'.join(pts)}"
+        why = (
+            "not separated at 95 % (or single seed); point values "
+            f"({'; '.join(pts)} with the paper)"
+        )
     return Claim(
         "strain_persistence",
         label,
