@@ -75,3 +75,8 @@ def load(folder):
 
 def metrics(run_data):
     return dict(run_data["metrics"])
+
+
+def run_incomplete(cfg, out_dir, *, seed, progress=False, flow_cache=None):
+    """Like a transit whose capsule never reaches the target (status "incomplete")."""
+    return {"status": "incomplete", "warnings": ["the capsule did not reach x = 265.0"]}

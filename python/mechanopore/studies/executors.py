@@ -254,6 +254,9 @@ def execute_run(task: RunTask) -> dict[str, Any]:
                 if status != "complete":
                     outcome["status"] = "interrupted" if status == "interrupted" else "failed"
                     detail = summary.get("error") if isinstance(summary, Mapping) else None
+                    if not detail and isinstance(summary, Mapping) and summary.get("warnings"):
+                        # e.g. an incomplete transit: "the capsule did not reach x = ..."
+                        detail = f"status {status!r}: " + "; ".join(map(str, summary["warnings"]))
                     outcome["error"] = str(
                         detail or f"runner returned status {status!r} (expected 'complete')"
                     )[:ERROR_CHARS]
