@@ -86,6 +86,10 @@ def run_id(width: float, seed: int) -> str:
     return f"{WIDTH}={float(width)!r}_s{seed}"
 
 
+def table_ids(out: Path) -> list[str]:
+    return pd.read_csv(out / "results.csv")["run_id"].tolist()
+
+
 def calls(out: Path, rid: str) -> list[int]:
     """PIDs of the fake runner's invocations for one run (one line per call)."""
     log = out / "runs" / rid / "calls.log"
@@ -217,6 +221,12 @@ def test_reuse_copies_identical_runs_and_computes_the_rest(tmp_path):
     for rid in (run_id(16, 1), run_id(8, 3)):
         assert not (out / "runs" / rid / "reused_from.json").exists()
         assert len(calls(out, rid)) == 1
+    # the copied runs were submitted first (they only need their rows)
+    started = {
+        rid: float((out / "runs" / rid / "calls.log").read_text().splitlines()[-1].split()[1])
+        for rid in table_ids(out)
+    }
+    assert set(sorted(started, key=started.get)[: len(reused)]) == set(reused)
     table = pd.read_csv(out / "results.csv")
     for _, row in table.iterrows():
         expected = sweep_fake_runner.fake_metrics(row[WIDTH], row["seed"])

@@ -938,6 +938,8 @@ def run_sweep(
             reused = reuse_runs(((t.run_id, t.config, t.folder) for t in tasks0), reuse)
         except FileNotFoundError as exc:
             raise SweepError(str(exc)) from exc
+        # the copied runs only need their rows: submit them first (stable sort)
+        todo.sort(key=lambda r: r.run_id not in reused)
     results_csv = store.write_csv()
     warnings: list[str] = []
     if store.foreign:
