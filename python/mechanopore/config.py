@@ -24,6 +24,7 @@ one :class:`ConfigError`, one line each, as ``<dotted.field.path>: <message>``.
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import tempfile
@@ -776,6 +777,15 @@ def load_config(path: str | os.PathLike) -> RunConfig:
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError([(str(path), f"invalid TOML: {exc}")], source=path) from None
     return parse_config(data, source=path)
+
+
+def run_identity(cfg: RunConfig) -> str:
+    """What makes two runs the same run: the resolved configuration, seed included, without
+    ``run.threads`` (the engine gives bitwise the same trajectory on any thread count). Used to
+    resume a run folder only with its own configuration and to reuse a finished run."""
+    data = cfg.model_dump(mode="json", by_alias=True)
+    data["run"].pop("threads", None)
+    return json.dumps(data, sort_keys=True)
 
 
 def dump_config(cfg: RunConfig, path: str | os.PathLike) -> Path:

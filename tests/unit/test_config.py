@@ -358,3 +358,26 @@ def test_engine_model_polylines_and_variants():
 def test_engine_model_rejects_bad_seed(seed):
     with pytest.raises((TypeError, ValueError)):
         RunConfig().engine_model(seed=seed)
+
+
+def test_run_identity_counts_the_seed_and_not_the_threads(tmp_path):
+    import json
+
+    from mechanopore.config import dump_config, run_identity
+    from mechanopore.simulation import SimulationError
+    from mechanopore.studies.transit import run_transit
+
+    cfg = parse_config({"capsule": {"enabled": True}, "run": {"seed": 1, "threads": 1}})
+    assert run_identity(cfg) == run_identity(cfg.with_overrides(threads=2))
+    assert run_identity(cfg) != run_identity(cfg.with_overrides(seed=2))
+    assert run_identity(cfg) != run_identity(
+        parse_config({"capsule": {"enabled": True}, "flow": {"body_force": 0.07}}).with_overrides(
+            seed=1, threads=1
+        )
+    )
+    # a finished transit folder answers only for its own seed (no engine runs here)
+    dump_config(cfg, tmp_path / "config.toml")
+    (tmp_path / "summary.json").write_text(json.dumps({"status": "complete", "seed": 1}))
+    assert run_transit(cfg.with_overrides(threads=2), tmp_path, seed=1)["seed"] == 1
+    with pytest.raises(SimulationError, match="another configuration"):
+        run_transit(cfg, tmp_path, seed=2)

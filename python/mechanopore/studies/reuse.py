@@ -25,7 +25,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from mechanopore.config import ConfigError, RunConfig, load_config, parse_config
+from mechanopore.config import ConfigError, RunConfig, load_config, parse_config, run_identity
 
 CACHE_PATTERNS = ("flow_*.npz", "quiescent_*.npz")
 # the cache's own names: <what>_<16 hex digits of the configuration hash>.npz (a run folder's
@@ -33,16 +33,9 @@ CACHE_PATTERNS = ("flow_*.npz", "quiescent_*.npz")
 CACHE_NAME = re.compile(r"^(flow|quiescent)_[0-9a-f]{16}\.npz$")
 
 
-def config_key(cfg: RunConfig | Mapping[str, Any]) -> str:
-    """The identity of a run: its resolved configuration without ``run.threads``."""
-    data = cfg.model_dump(mode="json", by_alias=True) if isinstance(cfg, RunConfig) else cfg
-    data = json.loads(json.dumps(data))
-    data.get("run", {}).pop("threads", None)
-    return json.dumps(data, sort_keys=True)
-
-
 def index_complete_runs(folders: Iterable[str | os.PathLike]) -> dict[str, Path]:
-    """Complete run folders under ``folders`` (searched recursively), by :func:`config_key`.
+    """Complete run folders under ``folders`` (searched recursively), by
+    :func:`mechanopore.config.run_identity`.
 
     Where two folders hold the same configuration the first found (sorted paths) is kept.
     Folders that are not complete, or whose ``config.toml`` no longer parses, are skipped.
@@ -67,7 +60,7 @@ def index_complete_runs(folders: Iterable[str | os.PathLike]) -> dict[str, Path]
                 cfg = load_config(cfg_path)
             except (ConfigError, OSError, ValueError):
                 continue
-            found.setdefault(config_key(cfg), folder.resolve())
+            found.setdefault(run_identity(cfg), folder.resolve())
     return found
 
 
@@ -102,7 +95,7 @@ def reuse_runs(
         return copied
     for run_id, config, folder in tasks:
         try:
-            key = config_key(config if isinstance(config, RunConfig) else parse_config(config))
+            key = run_identity(config if isinstance(config, RunConfig) else parse_config(config))
         except ConfigError:
             continue
         src = index.get(key)

@@ -934,8 +934,9 @@ def run_sweep(
         try:
             if sweep.config.flow_cache:
                 reuse_caches(reuse, out / "flow_cache")
-            tasks0 = [store.task(r) for r in todo]
-            reused = reuse_runs(((t.run_id, t.config, t.folder) for t in tasks0), reuse)
+            reused = reuse_runs(
+                ((t.run_id, t.config, t.folder) for t in map(store.task, todo)), reuse
+            )
         except FileNotFoundError as exc:
             raise SweepError(str(exc)) from exc
         # the copied runs only need their rows: submit them first (stable sort)

@@ -38,7 +38,13 @@ import numpy as np
 
 from mechanopore import _core, geometry
 from mechanopore.analysis.fields import field_means
-from mechanopore.config import RunConfig, dump_config, load_config, parse_config
+from mechanopore.config import (
+    RunConfig,
+    dump_config,
+    load_config,
+    parse_config,
+    run_identity,
+)
 from mechanopore.io.atomic import atomic_savez, write_json
 from mechanopore.io.progress import ProgressBar
 from mechanopore.io.provenance import provenance
@@ -372,14 +378,6 @@ def developed_flow(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[str, A
 
 
 # ------------------------------------------------------------------------------ 3+4. transit
-def _same_config(a: RunConfig, b: RunConfig) -> bool:
-    da, db = a.model_dump(by_alias=True), b.model_dump(by_alias=True)
-    for d in (da, db):
-        d["run"].pop("threads", None)
-        d["run"].pop("seed", None)
-    return da == db
-
-
 def run_transit(
     cfg: RunConfig,
     out_dir: str | Path,
@@ -406,7 +404,7 @@ def run_transit(
     summary_path = out / "summary.json"
     if (out / "config.toml").exists():
         saved = load_config(out / "config.toml")
-        if not _same_config(saved, cfg):
+        if run_identity(saved) != run_identity(cfg):  # another field or another seed
             raise SimulationError(
                 f"{out} holds a transit of another configuration; use a new folder"
             )
