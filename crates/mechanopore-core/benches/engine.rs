@@ -2,7 +2,7 @@
 #![allow(clippy::needless_range_loop)]
 //!
 //! `cargo bench -p mechanopore-core --bench engine -- [--threads K] [--steps N] [--mode M] [--lx L --ly H]`
-//! modes: `dpd` (standard DPD: γ⊥ = 0, spin off, periodic — the LAMMPS `pair dpd` system),
+//! modes: `pairs` (the pair kernel alone, ns per pair), `philox`, `dpd` (standard DPD: γ⊥ = 0, spin off, periodic — the LAMMPS `pair dpd` system),
 //! `fdpd` (full FDPD, periodic), `fdpd-walls` (full FDPD between walls y = 0, H, f = 0.06).
 //! Prints one line of key=value pairs per mode.
 
@@ -25,6 +25,10 @@ fn main() {
     let ly: f64 = arg(&args, "--ly").map_or(40.0, |v| v.parse().expect("--ly"));
     if arg(&args, "--mode").as_deref() == Some("philox") {
         philox_cost();
+        return;
+    }
+    if arg(&args, "--mode").as_deref() == Some("pairs") {
+        pair_cost();
         return;
     }
     if args.iter().any(|a| a == "--checksum") {
@@ -91,6 +95,75 @@ fn rss_bytes() -> f64 {
                 .and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
         })
         .map_or(0.0, |kb| kb * 1024.0)
+}
+
+/// Cost of the batched pair evaluation alone (Philox noise and kernel, `pairs::evaluate`) per
+/// pair inside the cutoff, for DPD (one noise word used, no transverse terms) and full FDPD:
+/// the floor under any pair loop that evaluates each pair once per step with this noise.
+pub fn pair_cost() {
+    use mechanopore_core::forces::PairParams;
+    use mechanopore_core::pairs::{evaluate, PairBatch, PairEnv, PairOut, BATCH};
+    use mechanopore_core::rng::Noise;
+    let params = [PairParams::new(50.0, 45.0, 45.0, 1.0, 0.1, 0.005)];
+    // 64 batches of pairs uniform in the unit disc (as in a fluid), full lanes
+    let mut s = 1u64;
+    let mut rnd = || {
+        s = s
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let batches: Vec<PairBatch> = (0..64)
+        .map(|_| {
+            let mut b = PairBatch {
+                n: BATCH,
+                ..Default::default()
+            };
+            for l in 0..BATCH {
+                let (mut dx, mut dy) = (1.0, 1.0);
+                while dx * dx + dy * dy >= 1.0 {
+                    dx = 2.0 * rnd() - 1.0;
+                    dy = 2.0 * rnd() - 1.0;
+                }
+                b.dx[l] = dx;
+                b.dy[l] = dy;
+                b.r2[l] = dx * dx + dy * dy;
+                b.dvx[l] = rnd() - 0.5;
+                b.dvy[l] = rnd() - 0.5;
+                b.wbar[l] = rnd() - 0.5;
+                b.id_lo[l] = (rnd() * 18000.0) as u32;
+                b.id_hi[l] = b.id_lo[l] + 1 + (rnd() * 18000.0) as u32;
+            }
+            b
+        })
+        .collect();
+    let mut out = PairOut::default();
+    let reps = 3000u64;
+    let pairs = (reps * batches.len() as u64 * BATCH as u64) as f64;
+    for (name, transverse) in [("dpd", false), ("fdpd", true)] {
+        for simd in [true, false] {
+            let mut acc = 0.0;
+            let t0 = Instant::now();
+            for r in 0..reps {
+                let env = PairEnv {
+                    params: &params,
+                    seed: 7,
+                    step: r,
+                    noise: Noise::Uniform,
+                };
+                for b in &batches {
+                    if transverse {
+                        evaluate::<true>(&env, b, &mut out, simd);
+                    } else {
+                        evaluate::<false>(&env, b, &mut out, simd);
+                    }
+                    acc += out.fx[r as usize % BATCH];
+                }
+            }
+            let ns = t0.elapsed().as_secs_f64() * 1e9 / pairs;
+            println!("pairs kernel={name} simd={simd} ns_per_pair={ns:.2} ({acc:.3e})");
+        }
+    }
 }
 
 #[allow(dead_code)]

@@ -411,6 +411,66 @@ impl<'a> PairCtx<'a> {
     }
 }
 
+/// The wall and body forces on one working particle.
+struct WallCtx<'a> {
+    walls: &'a Walls,
+    wall: WallParams,
+    has_walls: bool,
+    bf: [f64; 2],
+    seed: u32,
+    step: u64,
+    noise: Noise,
+}
+
+impl<'a> WallCtx<'a> {
+    fn new(walls: &'a Walls, wall: WallParams, model: &Model, step: u64) -> Self {
+        WallCtx {
+            walls,
+            wall,
+            has_walls: !model.polylines.is_empty(),
+            bf: model.body_force,
+            seed: model.seed,
+            step,
+            noise: model.noise,
+        }
+    }
+
+    /// (fx, fy, torque) on working particle k: the body force plus one imaginary-particle force
+    /// per polyline within the wall cutoff; adds r·F^C of each to `virial`, in polyline order.
+    #[inline(always)]
+    fn force(&self, work: &Work, k: usize, virial: &mut f64) -> (f64, f64, f64) {
+        let (mut fx, mut fy, mut tq) = (self.bf[0], self.bf[1], 0.0);
+        if self.has_walls {
+            let (px, py) = (work.x[k], work.y[k]);
+            let (wall, step) = (&self.wall, self.step);
+            self.walls.for_each_nearest(px, py, |near| {
+                let h = near.signed;
+                if h > 0.0 && h < wall.r_cut {
+                    let ctr = [work.id[k], near.polyline, step as u32, (step >> 32) as u32];
+                    let words = rng::philox4x32_10(ctr, rng::key(self.seed, Stream::Wall));
+                    let (xi1, xi2) = rng::unit_pair(self.noise, words);
+                    let f = wall_force(
+                        wall,
+                        px - near.wx,
+                        py - near.wy,
+                        h,
+                        work.vx[k],
+                        work.vy[k],
+                        work.spin[k],
+                        xi1,
+                        xi2,
+                    );
+                    fx += f.fx;
+                    fy += f.fy;
+                    tq += f.torque;
+                    *virial += f.virial;
+                }
+            });
+        }
+        (fx, fy, tq)
+    }
+}
+
 /// The engine's worker threads. With one thread the work runs on the calling thread: handing it
 /// to a one-thread rayon pool costs two thread wake-ups per parallel region (about 6 % of a
 /// one-thread step, measured). Chunks are evaluated and collected in index order either way, so
@@ -477,6 +537,8 @@ pub struct Engine {
     index_of_id: Vec<u32>,
     /// Cell-order index of each master index (inverse of `order`).
     inv_order: Vec<u32>,
+    /// Per-thread cell counts of the binning, then their first slots (`bin`).
+    hist: Vec<u32>,
     /// Per identifier: (capsule, bead index) for membrane beads, (u32::MAX, 0) otherwise.
     bead_of: Vec<(u32, u32)>,
 }
@@ -660,6 +722,7 @@ impl Engine {
             long_ids,
             index_of_id,
             inv_order: vec![0; n],
+            hist: Vec::new(),
             bead_of,
             params,
             wall: wall_params(&model),
@@ -688,6 +751,7 @@ impl Engine {
         }
         if recompute_forces {
             e.compute_forces(0.0);
+            e.add_wall_forces();
             e.scatter_forces_only();
         }
         Ok(e)
@@ -991,27 +1055,7 @@ impl Engine {
     fn compute_forces(&mut self, lambda_dt: f64) {
         let n = self.st.len();
         let g = self.grid;
-        // counting sort by cell (serial, stable: the order depends on the state only)
-        let ncell = g.ncx * g.ncy;
-        self.cell_start.iter_mut().for_each(|c| *c = 0);
-        self.cell_of.resize(n, 0);
-        self.order.resize(n, 0);
-        for i in 0..n {
-            let c = g.cell(self.st.x[i], self.st.y[i]);
-            self.cell_of[i] = c as u32;
-            self.cell_start[c + 1] += 1;
-        }
-        for c in 0..ncell {
-            self.cell_start[c + 1] += self.cell_start[c];
-        }
-        {
-            let mut fill: Vec<u32> = self.cell_start[..ncell].to_vec();
-            for i in 0..n {
-                let c = self.cell_of[i] as usize;
-                self.order[fill[c] as usize] = i as u32;
-                fill[c] += 1;
-            }
-        }
+        self.bin();
         // gather
         self.work.resize(n);
         let st = &self.st;
@@ -1102,60 +1146,100 @@ impl Engine {
         }
         let mut virial: f64 = strip_virial.iter().sum();
         virial += self.long_pairs_and_membranes();
-        // walls and body force, per particle
-        let walls = &self.walls;
-        let wall = self.wall;
-        let has_walls = !self.model.polylines.is_empty();
-        let bf = self.model.body_force;
-        let (seed, step, noise) = (self.model.seed, self.step, self.model.noise);
+        // the wall and body forces come after, per particle: in the step they are fused into
+        // the kick (`kick_and_scatter`), elsewhere `add_wall_forces` adds them
+        self.virial = virial;
+    }
+
+    /// Adds the wall and body forces to the working forces and their virial to the total (the
+    /// same sums, in the same order, as the step's fused kick).
+    fn add_wall_forces(&mut self) {
+        let n = self.st.len();
+        let out = (
+            SyncPtr(self.work.fx.as_mut_ptr()),
+            SyncPtr(self.work.fy.as_mut_ptr()),
+            SyncPtr(self.work.tq.as_mut_ptr()),
+        );
+        let wc = WallCtx::new(&self.walls, self.wall, &self.model, self.step);
         let work = &self.work;
         let wall_virial: Vec<f64> = self.pool.map(n.div_ceil(CHUNK), |c| {
             let mut v = 0.0;
             for k in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                let (mut fx, mut fy, mut tq) = (bf[0], bf[1], 0.0);
-                if has_walls {
-                    let (px, py) = (work.x[k], work.y[k]);
-                    walls.for_each_nearest(px, py, |near| {
-                        let h = near.signed;
-                        if h > 0.0 && h < wall.r_cut {
-                            let ctr = [work.id[k], near.polyline, step as u32, (step >> 32) as u32];
-                            let words = rng::philox4x32_10(ctr, rng::key(seed, Stream::Wall));
-                            let (xi1, xi2) = rng::unit_pair(noise, words);
-                            let f = wall_force(
-                                &wall,
-                                px - near.wx,
-                                py - near.wy,
-                                h,
-                                work.vx[k],
-                                work.vy[k],
-                                work.spin[k],
-                                xi1,
-                                xi2,
-                            );
-                            fx += f.fx;
-                            fy += f.fy;
-                            tq += f.torque;
-                            v += f.virial;
-                        }
-                    });
-                }
-                // SAFETY: chunks are disjoint ranges of k; pair phases are finished.
+                let (fx, fy, tq) = wc.force(work, k, &mut v);
+                // SAFETY: chunks are disjoint ranges of k, and nothing else reads these entries
+                // while the region runs (the force reads positions, velocities and spins only).
                 unsafe {
-                    *out.fx.at(k) += fx;
-                    *out.fy.at(k) += fy;
-                    *out.tq.at(k) += tq;
+                    *out.0.at(k) += fx;
+                    *out.1.at(k) += fy;
+                    *out.2.at(k) += tq;
                 }
             }
             v
         });
-        virial += wall_virial.iter().sum::<f64>();
-        self.virial = virial;
+        self.virial += wall_virial.iter().sum::<f64>();
+    }
+
+    /// Sorts the particles by cell into `order` and `cell_start`: a stable counting sort, so the
+    /// order depends on the state only. The index range is cut into one part per thread; each
+    /// part is counted and then scattered on its own, after a serial pass that gives part p of
+    /// cell c its first slot (all parts before p in cell c, then p). This is the serial stable
+    /// sort's result for any number of parts, so the thread count never changes it.
+    fn bin(&mut self) {
+        let n = self.st.len();
+        let g = self.grid;
+        let ncell = g.ncx * g.ncy;
+        let parts = self.threads.clamp(1, n.max(1));
+        let per = n.div_ceil(parts);
+        self.cell_of.resize(n, 0);
+        self.order.resize(n, 0);
+        self.hist.resize(parts * ncell, 0);
+        let (hp, cp) = (
+            SyncPtr(self.hist.as_mut_ptr()),
+            SyncPtr(self.cell_of.as_mut_ptr()),
+        );
+        let (x, y) = (&self.st.x, &self.st.y);
+        self.pool.for_each(parts, |p| {
+            // SAFETY: part p owns row p of hist and the index range [p·per, (p+1)·per).
+            let h = unsafe { std::slice::from_raw_parts_mut(hp.at(p * ncell), ncell) };
+            h.fill(0);
+            for i in p * per..((p + 1) * per).min(n) {
+                let c = g.cell(x[i], y[i]);
+                unsafe { *cp.at(i) = c as u32 };
+                h[c] += 1;
+            }
+        });
+        let mut next = 0u32;
+        for c in 0..ncell {
+            self.cell_start[c] = next;
+            for p in 0..parts {
+                let h = &mut self.hist[p * ncell + c];
+                let count = *h;
+                *h = next;
+                next += count;
+            }
+        }
+        self.cell_start[ncell] = next;
+        let op = SyncPtr(self.order.as_mut_ptr());
+        let cell_of = &self.cell_of;
+        self.pool.for_each(parts, |p| {
+            // SAFETY: row p is part p's; the slots it hands out are disjoint from every other
+            // part's (they are counted apart above) and lie below n.
+            let h = unsafe { std::slice::from_raw_parts_mut(hp.at(p * ncell), ncell) };
+            for i in p * per..((p + 1) * per).min(n) {
+                let c = cell_of[i] as usize;
+                unsafe { *op.at(h[c] as usize) = i as u32 };
+                h[c] += 1;
+            }
+        });
     }
 
     /// Long pairs (capsule–capsule, rc = 1.5) by a direct search over their few particles, with
     /// the bonded-neighbour rule of physics.md §5.4, and the elastic membrane forces. Serial, in
     /// identifier order, so the sums do not depend on the thread count. Returns Σ r·F^C.
     fn long_pairs_and_membranes(&mut self) -> f64 {
+        if self.long_ids.is_empty() && self.model.capsules.is_empty() {
+            return 0.0;
+        }
         let n = self.st.len();
         for k in 0..n {
             self.inv_order[self.order[k] as usize] = k as u32;
@@ -1240,12 +1324,14 @@ impl Engine {
         virial
     }
 
-    /// Second half-kick with the new forces, and stores them (master order).
+    /// The wall and body forces (fused here: one pass less over the particles), then the second
+    /// half-kick with the new forces, and stores them (master order).
     fn kick_and_scatter(&mut self) {
         let n = self.st.len();
         let half_dt = 0.5 * self.model.dt;
         let (inv_m, inv_i) = (1.0 / self.model.mass, 1.0 / self.model.inertia);
         let spin_on = self.model.spin;
+        let wc = WallCtx::new(&self.walls, self.wall, &self.model, self.step);
         let st = &mut self.st;
         let p = (
             SyncPtr(st.vx.as_mut_ptr()),
@@ -1257,24 +1343,29 @@ impl Engine {
         );
         let order = &self.order;
         let w = &self.work;
-        self.pool.for_each(n.div_ceil(CHUNK), |c| {
+        let wall_virial: Vec<f64> = self.pool.map(n.div_ceil(CHUNK), |c| {
+            let mut v = 0.0;
             for k in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                let (wfx, wfy, wtq) = wc.force(w, k, &mut v);
+                let (fx, fy, tq) = (w.fx[k] + wfx, w.fy[k] + wfy, w.tq[k] + wtq);
                 let i = order[k] as usize;
                 // SAFETY: order is a permutation, so each i is written by one k only.
                 unsafe {
-                    *p.0.at(i) += half_dt * (*p.3.at(i) + w.fx[k]) * inv_m;
-                    *p.1.at(i) += half_dt * (*p.4.at(i) + w.fy[k]) * inv_m;
-                    *p.3.at(i) = w.fx[k];
-                    *p.4.at(i) = w.fy[k];
+                    *p.0.at(i) += half_dt * (*p.3.at(i) + fx) * inv_m;
+                    *p.1.at(i) += half_dt * (*p.4.at(i) + fy) * inv_m;
+                    *p.3.at(i) = fx;
+                    *p.4.at(i) = fy;
                     if spin_on {
-                        *p.2.at(i) += half_dt * (*p.5.at(i) + w.tq[k]) * inv_i;
-                        *p.5.at(i) = w.tq[k];
+                        *p.2.at(i) += half_dt * (*p.5.at(i) + tq) * inv_i;
+                        *p.5.at(i) = tq;
                     } else {
                         *p.5.at(i) = 0.0;
                     }
                 }
             }
+            v
         });
+        self.virial += wall_virial.iter().sum::<f64>();
     }
 
     fn scatter_forces_only(&mut self) {
@@ -1294,6 +1385,7 @@ impl Engine {
     /// of the current step, through the cell list; master order. The state is not changed.
     pub fn evaluate_forces(&mut self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         self.compute_forces(0.0);
+        self.add_wall_forces();
         let n = self.st.len();
         let (mut fx, mut fy, mut tq) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         for k in 0..n {

@@ -84,18 +84,21 @@ fn angular_momentum_conservation() {
     }
 }
 
-/// Bitwise equality on 1 and 2 threads, with walls and body force.
+/// Bitwise equality on 1, 2 and 3 threads, with walls and body force (3 threads also cut the
+/// binning into unequal parts).
 #[test]
 fn bitwise_equal_on_one_and_two_threads() {
     let mut m = model(30.0, 10.0, false);
     m.body_force = [0.1, 0.0];
     let s = fluid(&m, 3.0, 11);
     let mut a = engine(m.clone(), s.clone(), 1);
-    let mut b = engine(m, s, 2);
     a.run(300).unwrap();
-    b.run(300).unwrap();
-    assert_eq!(a.snapshot(), b.snapshot());
-    assert_eq!(a.thermo(), b.thermo());
+    for threads in [2, 3] {
+        let mut b = engine(m.clone(), s.clone(), threads);
+        b.run(300).unwrap();
+        assert_eq!(a.snapshot(), b.snapshot(), "{threads} threads");
+        assert_eq!(a.thermo(), b.thermo(), "{threads} threads");
+    }
 }
 
 /// A run continued from a snapshot (state + forces + step) is bitwise the same.
