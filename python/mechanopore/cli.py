@@ -9,9 +9,13 @@ from __future__ import annotations
 import secrets
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import typer
 from rich.console import Console
+
+if TYPE_CHECKING:
+    from mechanopore.studies.sweep import SweepResult
 
 app = typer.Typer(
     add_completion=False,
@@ -198,12 +202,33 @@ def sweep(
     except SweepError as exc:
         err.print(f"[bold red]error[/]: {exc}", highlight=False)
         raise typer.Exit(2) from None
-    out.print(res.summary(), highlight=False)
-    out.print(f"results: {res.results_csv}; report: mechanopore report {out_dir}")
+    _print_sweep_table(res)
+    out.print(
+        f"results: {res.results_csv} (per run), {out_dir / 'summary.csv'} (per point, every "
+        f"metric); report: mechanopore report {out_dir}"
+    )
     if res.interrupted:
         raise typer.Exit(130)
     if res.failed:
         raise typer.Exit(1)
+
+
+def _print_sweep_table(res: SweepResult) -> None:
+    """Mean ± 95 % CI half-width of the headline metrics, a row per parameter point."""
+    from rich.table import Table
+
+    from mechanopore.studies.sweep_report import summary_rows
+
+    agg = res.summary()
+    if agg.empty:
+        return
+    headers, rows = summary_rows(agg, params=res.parameters)
+    table = Table(title="mean ± 95 % CI over seeds", title_justify="left")
+    for h in headers:
+        table.add_column(h, justify="right", overflow="fold")
+    for row in rows:
+        table.add_row(*row)
+    out.print(table)
 
 
 @app.command()

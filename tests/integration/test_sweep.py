@@ -47,6 +47,7 @@ from mechanopore.studies.sweep_report import (
     best_point,
     best_points,
     build_sweep_report,
+    summary_rows,
     t_interval,
 )
 
@@ -680,6 +681,41 @@ def test_aggregate_confidence_intervals_match_scipy():
     low90, _ = stats.t.interval(0.90, 2, loc=x.mean(), scale=stats.sem(x))
     assert aggregate(raw, confidence=0.90).loc[0, "peak_max_strain.ci_low"] == pytest.approx(low90)
     assert t_interval([])["n"] == 0 and math.isnan(t_interval([])["mean"])
+
+
+def test_summary_rows_give_mean_and_ci_half_width():
+    agg = aggregate(_known_table())
+    headers, rows = summary_rows(agg, params=[WIDTH])
+    assert headers == [WIDTH, "runs", "peak_max_strain", "integrated_pore_density", "exit_shape"]
+    half = agg.loc[0, "integrated_pore_density.ci_half"]  # 3.795 (t = 4.30, s = 1.53, n = 3)
+    assert rows[0][:2] == ["8", "3/3"]
+    assert rows[0][3] == f"2.333 ± {half:.2g}" == "2.333 ± 3.8"
+    assert rows[0][4] == "bullet (67%)"
+    assert rows[1][1] == "2/3"  # the failed seed is counted, not averaged
+    assert rows[2][3] == "5"  # one seed: no interval
+    only = summary_rows(agg, params=[WIDTH], outputs=["exit_shape"])
+    assert only[0] == [WIDTH, "runs", "exit_shape"]
+
+
+def test_cli_sweep_prints_the_table(tmp_path):
+    sweep = write_sweep(tmp_path, outputs=["peak_max_strain", "exit_shape"])
+    env = dict(os.environ, COLUMNS="160")
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(HERE), env.get("PYTHONPATH")) if p)
+    cmd = [sys.executable, "-m", "mechanopore.cli", "sweep", str(sweep), "--out"]
+    done = subprocess.run(
+        [*cmd, str(tmp_path / "out"), "--no-progress"],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
+    )
+    assert done.returncode == 0, done.stderr
+    assert "mean ± 95 % CI over seeds" in done.stdout
+    agg = aggregate(pd.read_csv(tmp_path / "out" / "results.csv"))
+    for (_, row), width in zip(agg.iterrows(), (8, 12, 16), strict=True):
+        mean, half = row["peak_max_strain.mean"], row["peak_max_strain.ci_half"]
+        assert f"{mean:.4g} ± {half:.2g}" in done.stdout, (width, done.stdout)
+    assert "summary.csv" in done.stdout and "DataFrame" not in done.stdout
 
 
 def _design_table() -> pd.DataFrame:

@@ -59,6 +59,7 @@ __all__ = [
     "load_results",
     "metric_names",
     "parameter_names",
+    "summary_rows",
     "t_interval",
 ]
 
@@ -500,6 +501,51 @@ def _shown_metrics(agg: pd.DataFrame, outputs: Sequence[str] | None) -> list[str
         return [m for m in metrics if m in outputs]
     headline = [m for m in HEADLINE_METRICS if m in metrics]
     return headline or metrics
+
+
+#: The sweep contract's names among :data:`HEADLINE_METRICS` (the rest are equivalents).
+_CONTRACT_METRICS = HEADLINE_METRICS[:8]
+
+
+def summary_rows(
+    agg: pd.DataFrame,
+    params: Sequence[str] | None = None,
+    outputs: Sequence[str] | None = None,
+) -> tuple[list[str], list[list[str]]]:
+    """A compact per-point table for a terminal: the parameters, complete / total runs, and each
+    headline metric as ``mean ± CI half-width`` (categorical ones as ``mode (agreement)``).
+
+    With ``outputs`` set, those metrics; else the sweep contract's names present, or their
+    ``analysis.transit`` equivalents, or every metric.
+    """
+    params = _params_of(agg, params)
+    metrics = list(agg.attrs.get("metrics") or metric_names(agg, params))
+    if outputs:
+        shown = [m for m in metrics if m in outputs]
+    else:
+        shown = [m for m in _CONTRACT_METRICS if m in metrics]
+        shown = shown or [m for m in HEADLINE_METRICS if m in metrics] or metrics
+    headers = [*params, "runs", *shown]
+    rows = []
+    for _, r in agg.iterrows():
+        row = [_fmt(r[p]) for p in params]
+        row.append(f"{int(r['n_complete'])}/{int(r['n_runs'])}")
+        for m in shown:
+            if f"{m}.mean" in agg.columns:
+                mean, half = r[f"{m}.mean"], r.get(f"{m}.ci_half")
+                cell = _fmt(mean)
+                if half is not None and np.isfinite(half) and cell != "–":
+                    cell += f" ± {_fmt(half, 2)}"
+            elif f"{m}.mode" in agg.columns:
+                cell = _fmt(r[f"{m}.mode"])
+                agree = r.get(f"{m}.agreement")
+                if cell != "–" and agree is not None and np.isfinite(agree):
+                    cell += f" ({agree:.0%})"
+            else:
+                cell = "–"
+            row.append(cell)
+        rows.append(row)
+    return headers, rows
 
 
 def _png(fig: Any) -> str:
