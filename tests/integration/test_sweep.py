@@ -265,6 +265,13 @@ def test_reuse_never_matches_another_seed_or_setting(tmp_path):
     dump_config(cfg.with_overrides(seed=5), unfinished / "config.toml")
     (unfinished / "summary.json").write_text(json.dumps({"status": "incomplete"}))
     assert list(index_complete_runs([tmp_path / "done"]).values()) == [done.resolve()]
+    # a complete run of another engine trajectory version is not the same run
+    other_engine = tmp_path / "done" / "v"
+    other_engine.mkdir()
+    dump_config(cfg.with_overrides(seed=9), other_engine / "config.toml")
+    (other_engine / "summary.json").write_text(json.dumps({"status": "complete"}))
+    (other_engine / "engine.json").write_text(json.dumps({"trajectory_version": 99}))
+    assert list(index_complete_runs([tmp_path / "done"]).values()) == [done.resolve()]
 
     data = cfg.model_dump(mode="json", by_alias=True)
     threads = json.loads(json.dumps(data))

@@ -381,3 +381,39 @@ def test_run_identity_counts_the_seed_and_not_the_threads(tmp_path):
     assert run_transit(cfg.with_overrides(threads=2), tmp_path, seed=1)["seed"] == 1
     with pytest.raises(SimulationError, match="another configuration"):
         run_transit(cfg, tmp_path, seed=2)
+
+
+def test_transit_folder_of_another_engine_version_is_refused(tmp_path, monkeypatch):
+    import importlib
+    import json
+
+    from mechanopore import _core
+    from mechanopore.config import dump_config
+    from mechanopore.simulation import SimulationError
+    from mechanopore.studies import transit
+
+    # the module (mechanopore.io exports its function of the same name)
+    provenance = importlib.import_module("mechanopore.io.provenance")
+    assert provenance.trajectory_version() == _core.TRAJECTORY_VERSION >= 1
+    cfg = parse_config({"capsule": {"enabled": True}, "run": {"seed": 1, "threads": 1}})
+    dump_config(cfg, tmp_path / "config.toml")
+    (tmp_path / "summary.json").write_text(json.dumps({"status": "complete", "seed": 1}))
+    # a folder from before the stamp holds version 1; this engine's is 1: it answers
+    assert provenance.folder_trajectory_version(tmp_path) == provenance.UNSTAMPED_VERSION == 1
+    assert transit.run_transit(cfg, tmp_path, seed=1)["seed"] == 1
+    # a stamp of another version: refused, naming both versions (no engine runs here)
+    (tmp_path / provenance.ENGINE_STAMP).write_text(json.dumps({"trajectory_version": 99}))
+    with pytest.raises(SimulationError, match="trajectory version 99; this engine's is 1"):
+        transit.run_transit(cfg, tmp_path, seed=1)
+    (tmp_path / provenance.ENGINE_STAMP).write_text("{not json")
+    assert provenance.folder_trajectory_version(tmp_path) is None
+    with pytest.raises(SimulationError, match="trajectory version None"):
+        transit.run_transit(cfg, tmp_path, seed=1)
+    # the stamp written is this engine's
+    provenance.write_engine_stamp(tmp_path)
+    assert provenance.folder_trajectory_version(tmp_path) == _core.TRAJECTORY_VERSION
+    # the cache names of developed flows and references depend on the engine version
+    keys = (transit.flow_cache_key(cfg), transit.quiescent_cache_key(cfg))
+    monkeypatch.setattr(transit, "trajectory_version", lambda: _core.TRAJECTORY_VERSION + 1)
+    assert transit.flow_cache_key(cfg) != keys[0]
+    assert transit.quiescent_cache_key(cfg) != keys[1]

@@ -201,46 +201,12 @@ pub fn philox_cost() {
     );
 }
 
-/// FNV-1a over the bits of a snapshot and the thermo sums: an exact fingerprint of a run, for
-/// checking that an optimisation leaves the trajectory bitwise unchanged.
-fn fingerprint(e: &mechanopore_core::Engine) -> u64 {
-    let s = e.snapshot();
-    let mut h = 0xcbf2_9ce4_8422_2325u64;
-    let mut eat = |v: u64| {
-        for b in v.to_le_bytes() {
-            h ^= b as u64;
-            h = h.wrapping_mul(0x0100_0000_01b3);
-        }
-    };
-    for a in [&s.x, &s.y, &s.vx, &s.vy, &s.spin, &s.fx, &s.fy, &s.torque] {
-        a.iter().for_each(|v| eat(v.to_bits()));
-    }
-    s.id.iter().for_each(|&v| eat(v as u64));
-    eat(e.thermo().virial_sum.to_bits());
-    h
-}
-
 /// Fingerprints of short runs in every mode, with and without a capsule.
 fn checksums(threads: usize, steps: u64) {
-    for mode in ["dpd", "fdpd", "fdpd-walls", "capsule"] {
-        let mut m = common::model(40.0, 20.0, mode == "dpd" || mode == "fdpd");
-        match mode {
-            "dpd" => {
-                m.pairs[0].gamma_perp = 0.0;
-                m.spin = false;
-            }
-            "fdpd-walls" | "capsule" => m.body_force = [0.06, 0.0],
-            _ => {}
-        }
-        let mut s = common::fluid(&m, 3.0, 5);
-        if mode == "capsule" {
-            common::with_capsule(&mut m, &mut s, 20.0, 10.0, 6.0, 40);
-        }
-        let mut e = common::engine(m, s, threads);
-        e.run(steps).expect("run");
+    for mode in common::FINGERPRINT_MODES {
         println!(
             "checksum mode={mode} threads={threads} steps={steps} {:016x}",
-            fingerprint(&e)
+            common::fingerprint_run(mode, threads, steps)
         );
     }
 }

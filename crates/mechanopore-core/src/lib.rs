@@ -32,6 +32,15 @@ pub mod rng;
 pub mod state;
 pub mod walls;
 
+/// The version of the engine's trajectories. Runs are deterministic: the same model, state and
+/// seed give bitwise the same trajectory on any thread count, after any restart, and on any
+/// x86-64 CPU (AVX2 or not). This number names that function. It changes whenever a change to
+/// the engine changes the bits of any trajectory (a new summation order, another noise, a
+/// physics fix), so that finished runs, cached developed flows and checkpoints made by another
+/// version are never taken for this one's. The test `tests/fingerprint.rs` pins the
+/// fingerprints of version 1 and fails when they change.
+pub const TRAJECTORY_VERSION: u32 = 1;
+
 pub use engine::Engine;
 pub use error::{Error, Result};
 pub use model::Model;

@@ -176,3 +176,48 @@ pub fn max_rel_diff(a: &[f64], b: &[f64]) -> f64 {
         .fold(0.0, f64::max)
         / scale
 }
+
+/// FNV-1a over the bits of a snapshot and the thermo sums: an exact fingerprint of a run, for
+/// checking that an optimisation leaves the trajectory bitwise unchanged.
+pub fn fingerprint(e: &Engine) -> u64 {
+    let s = e.snapshot();
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    let mut eat = |v: u64| {
+        for b in v.to_le_bytes() {
+            h ^= b as u64;
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    for a in [&s.x, &s.y, &s.vx, &s.vy, &s.spin, &s.fx, &s.fy, &s.torque] {
+        a.iter().for_each(|v| eat(v.to_bits()));
+    }
+    s.id.iter().for_each(|&v| eat(v as u64));
+    eat(e.thermo().virial_sum.to_bits());
+    h
+}
+
+/// The modes of `fingerprint_run`.
+pub const FINGERPRINT_MODES: [&str; 4] = ["dpd", "fdpd", "fdpd-walls", "capsule"];
+
+/// The fingerprint after `steps` steps of a 40 × 20 fluid at ρ = 3 in one of
+/// `FINGERPRINT_MODES`: standard DPD and full FDPD (periodic), FDPD between walls under a body
+/// force, and the same with a 40-bead capsule.
+pub fn fingerprint_run(mode: &str, threads: usize, steps: u64) -> u64 {
+    let mut m = model(40.0, 20.0, mode == "dpd" || mode == "fdpd");
+    match mode {
+        "dpd" => {
+            m.pairs[0].gamma_perp = 0.0;
+            m.spin = false;
+        }
+        "fdpd-walls" | "capsule" => m.body_force = [0.06, 0.0],
+        "fdpd" => {}
+        other => panic!("unknown fingerprint mode {other}"),
+    }
+    let mut s = fluid(&m, 3.0, 5);
+    if mode == "capsule" {
+        with_capsule(&mut m, &mut s, 20.0, 10.0, 6.0, 40);
+    }
+    let mut e = engine(m, s, threads);
+    e.run(steps).expect("run");
+    fingerprint(&e)
+}

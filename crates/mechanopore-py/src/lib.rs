@@ -281,6 +281,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(validate_model, m)?)?;
     m.add_function(wrap_pyfunction!(philox4x32_10, m)?)?;
     m.add_function(wrap_pyfunction!(core_version, m)?)?;
+    m.add("TRAJECTORY_VERSION", core::TRAJECTORY_VERSION)?;
     m.add("ModelError", m.py().get_type::<ModelError>())?;
     m.add("StateError", m.py().get_type::<StateError>())?;
     m.add("BlowUpError", m.py().get_type::<BlowUpError>())?;

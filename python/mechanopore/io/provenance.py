@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import datetime as _dt
+import json
+import os
 import platform
 import subprocess
 from importlib import metadata
@@ -39,6 +41,42 @@ def git_commit() -> str:
         return "unknown"
 
 
+#: The file in a run folder that says which engine trajectories it holds.
+ENGINE_STAMP = "engine.json"
+#: The version of folders written before the stamp existed: the engine's trajectories have not
+#: changed since its first release (the fingerprints pinned in the core's tests/fingerprint.rs).
+UNSTAMPED_VERSION = 1
+
+
+def trajectory_version() -> int:
+    """This engine's trajectory version (``mechanopore_core::TRAJECTORY_VERSION``): runs,
+    developed flows and checkpoints of another version are never reused or continued."""
+    from mechanopore import _core
+
+    return int(_core.TRAJECTORY_VERSION)
+
+
+def write_engine_stamp(folder: str | os.PathLike) -> Path:
+    """Records in ``folder`` (atomically) which engine trajectories it holds."""
+    from mechanopore import _core
+    from mechanopore.io.atomic import atomic_write_text
+
+    stamp = {"trajectory_version": trajectory_version(), "mechanopore_core": _core.core_version()}
+    return atomic_write_text(Path(folder) / ENGINE_STAMP, json.dumps(stamp, indent=2) + "\n")
+
+
+def folder_trajectory_version(folder: str | os.PathLike) -> int | None:
+    """The trajectory version a run folder holds: its stamp, :data:`UNSTAMPED_VERSION` for a
+    folder without one, ``None`` for an unreadable stamp (never taken for any version)."""
+    path = Path(folder) / ENGINE_STAMP
+    if not path.is_file():
+        return UNSTAMPED_VERSION
+    try:
+        return int(json.loads(path.read_text())["trajectory_version"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
 def provenance() -> dict[str, Any]:
     """Versions and commit, for every output's summary."""
     from mechanopore import _core
@@ -46,6 +84,7 @@ def provenance() -> dict[str, Any]:
     return {
         "mechanopore": _version("mechanopore"),
         "mechanopore_core": _core.core_version(),
+        "trajectory_version": trajectory_version(),
         "git_commit": git_commit(),
         "python": platform.python_version(),
         "numpy": _version("numpy"),

@@ -9,9 +9,11 @@ folders instead, and :func:`reuse_caches` copies the developed flows and quiesce
 (whose file names are hashes of the configuration they were made from) into the sweep's cache.
 
 A reusable folder is one the transit runner wrote: a ``config.toml`` (the resolved
-configuration) and a ``summary.json`` with ``"status": "complete"``. Each copy is made in a
-temporary folder and renamed into place, so an interruption never leaves half a copy, and it
-records where it came from in ``reused_from.json``.
+configuration), a ``summary.json`` with ``"status": "complete"``, and this engine's trajectory
+version (``engine.json``: the same configuration means nothing across engines that give
+different bits). The developed flows' and references' cache names include that version too.
+Each copy is made in a temporary folder and renamed into place, so an interruption never leaves
+half a copy, and it records where it came from in ``reused_from.json``.
 """
 
 from __future__ import annotations
@@ -26,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from mechanopore.config import ConfigError, RunConfig, load_config, parse_config, run_identity
+from mechanopore.io.provenance import folder_trajectory_version, trajectory_version
 
 CACHE_PATTERNS = ("flow_*.npz", "quiescent_*.npz")
 # the cache's own names: <what>_<16 hex digits of the configuration hash>.npz (a run folder's
@@ -38,9 +41,12 @@ def index_complete_runs(folders: Iterable[str | os.PathLike]) -> dict[str, Path]
     :func:`mechanopore.config.run_identity`.
 
     Where two folders hold the same configuration the first found (sorted paths) is kept.
-    Folders that are not complete, or whose ``config.toml`` no longer parses, are skipped.
+    Folders that are not complete, whose ``config.toml`` no longer parses, or that hold another
+    engine trajectory version (their ``engine.json``; :mod:`mechanopore.io.provenance`), are
+    skipped.
     """
     found: dict[str, Path] = {}
+    ours = trajectory_version()
     for root in folders:
         root = Path(root).expanduser()
         if not root.is_dir():
@@ -56,6 +62,8 @@ def index_complete_runs(folders: Iterable[str | os.PathLike]) -> dict[str, Path]
                 continue
             if status != "complete":
                 continue
+            if folder_trajectory_version(folder) != ours:
+                continue  # another engine's trajectory: not this run
             try:
                 cfg = load_config(cfg_path)
             except (ConfigError, OSError, ValueError):

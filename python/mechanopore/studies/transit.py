@@ -47,7 +47,12 @@ from mechanopore.config import (
 )
 from mechanopore.io.atomic import atomic_savez, write_json
 from mechanopore.io.progress import ProgressBar
-from mechanopore.io.provenance import provenance
+from mechanopore.io.provenance import (
+    folder_trajectory_version,
+    provenance,
+    trajectory_version,
+    write_engine_stamp,
+)
 from mechanopore.simulation import SimulationError, initial_state
 
 
@@ -227,11 +232,12 @@ def regions(cfg: RunConfig) -> np.ndarray:
 
 
 # ------------------------------------------------------------------- 1. quiescent reference
-def quiescent_reference(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[str, Any]:
-    """l0_q, rest area and fluid inside of the capsule at rest (cached in ``cache``)."""
+def quiescent_cache_key(cfg: RunConfig) -> str:
+    """The cache name's hash of a quiescent reference: everything it is made from, and the
+    engine's trajectory version."""
     p = cfg.protocol
     box = p.quiescent_box
-    key = _hash(
+    return _hash(
         {
             "system": cfg.system.model_dump(),
             "fluid": cfg.fluid.model_dump(),
@@ -244,8 +250,16 @@ def quiescent_reference(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[s
             "protocol": 2,
             "seed": p.develop_seed,
             "soft": [cfg.run.soft_start_steps, cfg.run.soft_start_dt_factor],
+            "trajectory_version": trajectory_version(),
         }
     )
+
+
+def quiescent_reference(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[str, Any]:
+    """l0_q, rest area and fluid inside of the capsule at rest (cached in ``cache``)."""
+    p = cfg.protocol
+    box = p.quiescent_box
+    key = quiescent_cache_key(cfg)
     path = cache / f"quiescent_{key}.npz"
     with _locked(cache / f".quiescent_{key}.lock"):
         if path.exists():
@@ -308,10 +322,11 @@ def quiescent_reference(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[s
 
 
 # -------------------------------------------------------------------- 2. flow development
-def developed_flow(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[str, Any]:
-    """The developed fluid-only flow of the channel (state, fields, flux history; cached)."""
+def flow_cache_key(cfg: RunConfig) -> str:
+    """The cache name's hash of a developed flow: everything it is made from, and the engine's
+    trajectory version."""
     p = cfg.protocol
-    key = _hash(
+    return _hash(
         {
             k: getattr(cfg, k).model_dump(by_alias=True)
             for k in ("system", "fluid", "wall", "channel", "integrator", "flow")
@@ -324,8 +339,15 @@ def developed_flow(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[str, A
             "seed": p.develop_seed,
             "field_bin": cfg.run.field_bin,
             "soft": [cfg.run.soft_start_steps, cfg.run.soft_start_dt_factor],
+            "trajectory_version": trajectory_version(),
         }
     )
+
+
+def developed_flow(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[str, Any]:
+    """The developed fluid-only flow of the channel (state, fields, flux history; cached)."""
+    p = cfg.protocol
+    key = flow_cache_key(cfg)
     path = cache / f"flow_{key}.npz"
     with _locked(cache / f".flow_{key}.lock"):
         if path.exists():
@@ -408,11 +430,19 @@ def run_transit(
             raise SimulationError(
                 f"{out} holds a transit of another configuration; use a new folder"
             )
+        held, ours = folder_trajectory_version(out), trajectory_version()
+        if held != ours:  # its checkpoint and results are another engine's trajectory
+            raise SimulationError(
+                f"{out} holds a transit of engine trajectory version {held}; this engine's is "
+                f"{ours} and would not reproduce it (its results would mix two engines); use a "
+                "new folder"
+            )
         if summary_path.exists():
             summary = json.loads(summary_path.read_text())
             if summary.get("status") == "complete":
                 return summary
     dump_config(cfg, out / "config.toml")
+    write_engine_stamp(out)
     threads = cfg.run.threads
     t_start = time.perf_counter()
     q = quiescent_reference(cfg, cache, threads)
