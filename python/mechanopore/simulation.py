@@ -35,7 +35,12 @@ from mechanopore.analysis.fields import field_means
 from mechanopore.config import ConfigError, RunConfig, dump_config, load_config
 from mechanopore.io.atomic import atomic_savez, atomic_write_text, write_json
 from mechanopore.io.progress import ProgressBar
-from mechanopore.io.provenance import provenance
+from mechanopore.io.provenance import (
+    folder_trajectory_version,
+    provenance,
+    trajectory_version,
+    write_engine_stamp,
+)
 from mechanopore.io.trajectory import TrajectoryWriter, truncate_after
 
 THERMO_COLUMNS = (
@@ -145,6 +150,13 @@ class Simulation:
                     "use another folder or --fresh"
                 )
             self._check_same_run(config, saved)
+            held, ours = folder_trajectory_version(self.out), trajectory_version()
+            if held != ours:
+                raise SimulationError(
+                    f"{self.out} holds a checkpoint of engine trajectory version {held}; this "
+                    f"engine's is {ours} and would not continue it bitwise; use another folder "
+                    "or --fresh"
+                )
             config = saved.with_overrides(
                 steps=config.run.steps, threads=threads or config.run.threads
             )
@@ -225,6 +237,7 @@ class Simulation:
         for name in ("thermo.csv", "trajectory.gsd", "fields.npz", "summary.json"):
             (self.out / name).unlink(missing_ok=True)
         dump_config(self.cfg, self.out / "config.toml")
+        write_engine_stamp(self.out)
         state = initial_state(self.cfg, self.seed)
         r = self.cfg.run
         self.engine = self._make_engine(

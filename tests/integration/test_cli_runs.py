@@ -698,6 +698,26 @@ def test_resume_refuses_other_seed(tmp_path: Path) -> None:
     assert "Traceback" not in proc.stderr, describe(proc)
 
 
+def test_resume_refuses_another_engine_version(tmp_path: Path) -> None:
+    """A checkpoint stamped with another engine trajectory version is not continued (it would
+    mix two engines' trajectories); the folder records this engine's version."""
+    path = write_config(tmp_path / "a.toml", merged(BASE, run={"steps": 100}))
+    out = tmp_path / "run"
+    run_ok(path, out, "--seed", "2")
+    stamp = json.loads((out / "engine.json").read_text())
+    summary = json.loads((out / "summary.json").read_text())
+    assert stamp["trajectory_version"] == summary["provenance"]["trajectory_version"] >= 1
+    (out / "engine.json").write_text(json.dumps({"trajectory_version": 99}))
+    before = (out / "checkpoint.npz").read_bytes()
+    proc = cli("run", path, "--out", out, "--seed", "2", "--steps", "200", "--no-progress")
+    assert proc.returncode != 0, describe(proc)
+    assert "trajectory version 99" in flat(proc.stderr), describe(proc)
+    assert "Traceback" not in proc.stderr, describe(proc)
+    assert (out / "checkpoint.npz").read_bytes() == before
+    run_ok(path, out, "--seed", "2", "--fresh")
+    assert json.loads((out / "engine.json").read_text()) == stamp
+
+
 # ------------------------------------------------------------------------------------ 8. API
 
 
