@@ -106,13 +106,8 @@ pub fn pair_cost() {
     use mechanopore_core::rng::Noise;
     let params = [PairParams::new(50.0, 45.0, 45.0, 1.0, 0.1, 0.005)];
     // 64 batches of pairs uniform in the unit disc (as in a fluid), full lanes
-    let mut s = 1u64;
-    let mut rnd = || {
-        s = s
-            .wrapping_mul(6364136223846793005)
-            .wrapping_add(1442695040888963407);
-        (s >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut lcg = common::Lcg(1);
+    let mut rnd = || lcg.uniform();
     let batches: Vec<PairBatch> = (0..64)
         .map(|_| {
             let mut b = PairBatch {

@@ -530,22 +530,27 @@ def summary_rows(
     for _, r in agg.iterrows():
         row = [_fmt(r[p]) for p in params]
         row.append(f"{int(r['n_complete'])}/{int(r['n_runs'])}")
-        for m in shown:
-            if f"{m}.mean" in agg.columns:
-                mean, half = r[f"{m}.mean"], r.get(f"{m}.ci_half")
-                cell = _fmt(mean)
-                if half is not None and np.isfinite(half) and cell != "–":
-                    cell += f" ± {_fmt(half, 2)}"
-            elif f"{m}.mode" in agg.columns:
-                cell = _fmt(r[f"{m}.mode"])
-                agree = r.get(f"{m}.agreement")
-                if cell != "–" and agree is not None and np.isfinite(agree):
-                    cell += f" ({agree:.0%})"
-            else:
-                cell = "–"
-            row.append(cell)
+        row.extend(_metric_cell(r, m, agg.columns, half_digits=2) for m in shown)
         rows.append(row)
     return headers, rows
+
+
+def _metric_cell(r: pd.Series, m: str, columns: pd.Index, half_digits: int = 4) -> str:
+    """One point's metric: ``mean ± CI half-width`` (the mean alone without an interval), or
+    ``mode (agreement)`` for a categorical metric; "–" when there is no value."""
+    if f"{m}.mean" in columns:
+        cell = _fmt(r[f"{m}.mean"])
+        half = r.get(f"{m}.ci_half")
+        if half is not None and np.isfinite(half) and cell != "–":
+            cell += f" ± {_fmt(half, half_digits)}"
+        return cell
+    if f"{m}.mode" in columns:
+        cell = _fmt(r[f"{m}.mode"])
+        agree = r.get(f"{m}.agreement")
+        if cell != "–" and agree is not None and np.isfinite(agree):
+            cell += f" ({agree:.0%})"
+        return cell
+    return "–"
 
 
 def _png(fig: Any) -> str:
@@ -854,16 +859,7 @@ def build_sweep_report(
         for _, r in agg.iterrows():
             row = [_plain(r[p]) for p in params]
             row.append(f"{int(r['n_complete'])}/{int(r['n_runs'])}")
-            for m in metrics:
-                if f"{m}.mean" in agg.columns:
-                    mean, half = r[f"{m}.mean"], r[f"{m}.ci_half"]
-                    cell = _fmt(mean) if not np.isfinite(half) else f"{_fmt(mean)} ± {_fmt(half)}"
-                else:
-                    agree = r[f"{m}.agreement"]
-                    cell = _fmt(r[f"{m}.mode"])
-                    if np.isfinite(agree):
-                        cell += f" ({agree:.0%})"
-                row.append(cell)
+            row.extend(_metric_cell(r, m, agg.columns) for m in metrics)
             row.append(r["note"])
             rows.append(row)
         sections.append(
