@@ -204,8 +204,8 @@ def sweep(
         raise typer.Exit(2) from None
     _print_sweep_table(res)
     out.print(
-        f"results: {res.results_csv} (per run), {out_dir / 'summary.csv'} (per point, every "
-        f"metric); report: mechanopore report {out_dir}"
+        f"results: {res.results_csv} (per run); report (and summary.csv, every statistic per "
+        f"point): mechanopore report {out_dir}"
     )
     if res.interrupted:
         raise typer.Exit(130)
@@ -219,10 +219,10 @@ def _print_sweep_table(res: SweepResult) -> None:
 
     from mechanopore.studies.sweep_report import summary_rows
 
-    agg = res.summary()
-    if agg.empty:
+    if res.table.empty or not (res.table["status"] == "complete").any():
         return
-    headers, rows = summary_rows(agg, params=res.parameters)
+    agg = res.summary()
+    headers, rows = summary_rows(agg, params=res.parameters, outputs=res.outputs)
     table = Table(title="mean ± 95 % CI over seeds", title_justify="left")
     for h in headers:
         table.add_column(h, justify="right", overflow="fold")

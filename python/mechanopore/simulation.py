@@ -234,10 +234,19 @@ class Simulation:
         return nx, ny
 
     def _fresh(self) -> None:
-        for name in ("thermo.csv", "trajectory.gsd", "fields.npz", "summary.json"):
+        # the old checkpoint goes first: a fresh start stopped during its set-up must not leave
+        # it behind, under the new config and stamp, for the next run to resume
+        for name in (
+            "checkpoint.npz",
+            "thermo.csv",
+            "trajectory.gsd",
+            "fields.npz",
+            "summary.json",
+        ):
             (self.out / name).unlink(missing_ok=True)
-        dump_config(self.cfg, self.out / "config.toml")
+        # stamp before config: a folder with a config always has its stamp
         write_engine_stamp(self.out)
+        dump_config(self.cfg, self.out / "config.toml")
         state = initial_state(self.cfg, self.seed)
         r = self.cfg.run
         self.engine = self._make_engine(

@@ -113,3 +113,34 @@ def test_strain_signs(quick_study):
     rear = eps[nc // 2 - q : nc // 2 + q].mean()
     assert top > 0 and bottom > 0, (top, bottom)
     assert rear < 0, rear
+
+
+def test_runs_are_stamped_and_another_engine_version_is_not_done(quick_study, tmp_path):
+    """Every run folder records this engine's trajectory version; rerun on a copy in which one
+    run holds another version, the study does not count that run as done: its transit refuses
+    the folder, and the run is reported failed with the reason (the others stay complete)."""
+    import shutil
+
+    from mechanopore import _core
+
+    for r in _runs(quick_study):
+        stamp = json.loads((quick_study / r["folder"] / "engine.json").read_text())
+        assert stamp["trajectory_version"] == _core.TRAJECTORY_VERSION, r["name"]
+    copy = tmp_path / "study"
+    shutil.copytree(quick_study, copy)
+    victim = next(r for r in _runs(copy) if r["status"] == "complete")
+    (copy / victim["folder"] / "engine.json").write_text('{"trajectory_version": 99}')
+    cmd = [sys.executable, "-m", "mechanopore.cli", "study", "paper", "--quick"]
+    proc = subprocess.run(
+        [*cmd, "--jobs", "1", "--out", str(copy), "--no-progress"],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
+    assert "Traceback" not in proc.stderr, proc.stderr[-3000:]
+    assert proc.returncode == 1, (proc.stdout[-2000:], proc.stderr[-2000:])
+    after = {r["name"]: r for r in _runs(copy)}
+    assert after[victim["name"]]["status"] == "failed"
+    assert "trajectory version 99" in after[victim["name"]]["error"]
+    before = {r["name"]: r["status"] for r in _runs(quick_study)}
+    assert all(after[n]["status"] == s for n, s in before.items() if n != victim["name"])

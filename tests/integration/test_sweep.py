@@ -193,6 +193,25 @@ def test_local_sweep_end_to_end(tmp_path):
         run_sweep(changed, out, jobs=1, progress=False)
 
 
+def test_sweep_of_another_engine_version_is_not_resumed(tmp_path):
+    from mechanopore import _core
+
+    sweep = write_sweep(tmp_path, widths=(8, 12), seeds=(1,))
+    out = tmp_path / "out"
+    assert run_sweep(sweep, out, progress=False).ok
+    table = pd.read_csv(out / "results.csv")
+    assert (table["trajectory_version"] == _core.TRAJECTORY_VERSION).all()
+    row_file = out / "rows" / f"{run_id(8, 1)}.json"
+    row = json.loads(row_file.read_text())
+    row.pop("trajectory_version")  # a row from before the field: version 1, still accepted
+    row_file.write_text(json.dumps(row))
+    assert run_sweep(sweep, out, progress=False).skipped == 2
+    row["trajectory_version"] = 99
+    row_file.write_text(json.dumps(row))
+    with pytest.raises(SweepError, match=r"trajectory version\(s\) \[99\]"):
+        run_sweep(sweep, out, progress=False)
+
+
 # ------------------------------------------------------------------------------------ reuse
 
 
@@ -695,7 +714,7 @@ def test_summary_rows_give_mean_and_ci_half_width():
     headers, rows = summary_rows(agg, params=[WIDTH])
     assert headers == [WIDTH, "runs", "peak_max_strain", "integrated_pore_density", "exit_shape"]
     half = agg.loc[0, "integrated_pore_density.ci_half"]  # 3.795 (t = 4.30, s = 1.53, n = 3)
-    assert rows[0][:2] == ["8", "3/3"]
+    assert rows[0][:2] == ["8.0", "3/3"]
     assert rows[0][3] == f"2.333 ± {half:.2g}" == "2.333 ± 3.8"
     assert rows[0][4] == "bullet (67%)"
     assert rows[1][1] == "2/3"  # the failed seed is counted, not averaged

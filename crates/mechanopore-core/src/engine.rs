@@ -1219,6 +1219,8 @@ impl Engine {
             }
         }
         self.cell_start[ncell] = next;
+        // fresh pointers: the serial pass above borrowed hist mutably
+        let hp = SyncPtr(self.hist.as_mut_ptr());
         let op = SyncPtr(self.order.as_mut_ptr());
         let cell_of = &self.cell_of;
         self.pool.for_each(parts, |p| {

@@ -30,7 +30,7 @@ from typing import Any
 from mechanopore.config import parse_config
 from mechanopore.io.atomic import write_json
 from mechanopore.io.progress import ProgressBar
-from mechanopore.io.provenance import provenance
+from mechanopore.io.provenance import folder_trajectory_version, provenance, trajectory_version
 
 PAPER_WIDTHS = (8.0, 12.0, 16.0)
 PAPER_STRAIGHT = (0.04, 0.08, 0.2, 0.5)
@@ -167,7 +167,9 @@ def run_study(
     status: dict[str, dict[str, Any]] = {}
     for r in runs:
         summ = out / "runs" / r.name / "summary.json"
-        if summ.exists():
+        # a run of another engine version is not done: its transit refuses the folder, and the
+        # study reports that run as failed with the reason
+        if summ.exists() and folder_trajectory_version(summ.parent) == trajectory_version():
             s = json.loads(summ.read_text())
             if s.get("status") == "complete":
                 status[r.name] = {"status": "complete", "error": None}

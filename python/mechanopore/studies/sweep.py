@@ -67,6 +67,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from mechanopore.config import ConfigError, RunConfig, dump_config, load_config, parse_config
 from mechanopore.io.atomic import atomic_write_text, write_json
+from mechanopore.io.provenance import UNSTAMPED_VERSION, trajectory_version
 from mechanopore.studies.executors import (
     Executor,
     Interrupt,
@@ -111,6 +112,7 @@ META_COLUMNS = (
     "host",
     "finished_at",
     "config_hash",
+    "trajectory_version",
 )
 
 #: Fields a sweep may not vary, and why.
@@ -638,6 +640,7 @@ class _Store:
                 self.rows[run_id] = row
             else:
                 self.foreign += 1
+        self.version = trajectory_version()
         stale = [
             rid
             for rid, row in self.rows.items()
@@ -650,6 +653,21 @@ class _Store:
                 f"{out} holds finished runs of a different configuration ({len(stale)}: "
                 f"{listed}): the base config or the code defaults changed since they ran. "
                 "Use a new output folder, or delete those runs' folders and rows/ files."
+            )
+        # rows written before they carried the version hold version 1 (io.provenance)
+        other = sorted(
+            {
+                row.get("trajectory_version", UNSTAMPED_VERSION)
+                for row in self.rows.values()
+                if row.get("status") == "complete"
+            }
+            - {self.version}
+        )
+        if other:
+            raise SweepError(
+                f"{out} holds finished runs of engine trajectory version(s) {other}; this "
+                f"engine's is {self.version}, and mixing them in one table would mix two "
+                "engines. Use a new output folder (add --reuse to copy what still matches)."
             )
 
     def is_complete(self, run: SweepRun) -> bool:
@@ -686,6 +704,7 @@ class _Store:
             "host": outcome.get("host") or "",
             "finished_at": outcome.get("finished_at") or "",
             "config_hash": self.hashes[run.point.index],
+            "trajectory_version": self.version,
             "metrics": self._metric_keys(outcome.get("metrics") or {}),
         }
         write_json(self.rows_dir / f"{run.run_id}.json", row)
@@ -765,6 +784,7 @@ class SweepResult:
         interrupted: the sweep was stopped by Ctrl-C;
         elapsed_s: wall time of this call; warnings: things worth telling the user;
         reused: run ids copied from complete runs of identical configuration (``reuse``).
+        outputs: the sweep's ``outputs`` (the metric columns kept; ``None``: all).
     """
 
     out_dir: Path
@@ -782,6 +802,7 @@ class SweepResult:
     executor: str = ""
     warnings: list[str] = field(default_factory=list)
     reused: list[str] = field(default_factory=list)
+    outputs: list[str] | None = None
 
     @property
     def ok(self) -> bool:
@@ -1017,4 +1038,5 @@ def run_sweep(
         executor=description,
         warnings=warnings,
         reused=sorted(reused),
+        outputs=list(sweep.config.outputs) if sweep.config.outputs else None,
     )

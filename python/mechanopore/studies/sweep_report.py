@@ -528,7 +528,7 @@ def summary_rows(
     headers = [*params, "runs", *shown]
     rows = []
     for _, r in agg.iterrows():
-        row = [_fmt(r[p]) for p in params]
+        row = [str(_plain(r[p])) for p in params]  # exact: nearby points must not look alike
         row.append(f"{int(r['n_complete'])}/{int(r['n_runs'])}")
         row.extend(_metric_cell(r, m, agg.columns, half_digits=2) for m in shown)
         rows.append(row)

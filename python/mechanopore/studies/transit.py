@@ -441,8 +441,8 @@ def run_transit(
             summary = json.loads(summary_path.read_text())
             if summary.get("status") == "complete":
                 return summary
+    write_engine_stamp(out)  # before the config: a folder with a config has its stamp
     dump_config(cfg, out / "config.toml")
-    write_engine_stamp(out)
     threads = cfg.run.threads
     t_start = time.perf_counter()
     q = quiescent_reference(cfg, cache, threads)
