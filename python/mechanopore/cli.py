@@ -228,7 +228,8 @@ def _print_sweep_table(res: SweepResult) -> None:
         table.add_column(h, justify="right", overflow="fold")
     for row in rows:
         table.add_row(*row)
-    out.print(table)
+    # a terminal gets its own width; a log file gets the whole table on one line per point
+    (out if out.is_terminal else Console(width=240)).print(table)
 
 
 @app.command()
