@@ -646,6 +646,35 @@ def test_zip_and_grid_modes(tmp_path):
     assert zipped.points[0].label == f"{WIDTH}=8.0, flow.body_force=0.04"
 
 
+def test_zip_report_draws_one_curve_along_the_zipped_parameters(tmp_path, monkeypatch):
+    from mechanopore.studies import sweep_report
+
+    drawn = []
+    real = sweep_report._metric_figure
+    monkeypatch.setattr(
+        sweep_report,
+        "_metric_figure",
+        lambda *a, **k: drawn.append((a[4], a[9] if len(a) > 9 else None)) or real(*a, **k),
+    )
+    force = "flow.body_force"
+    for mode in ("zip", "grid"):
+        data = {"base": str(BASE), "seeds": [1, 2], "mode": mode, **FAKE}
+        data["parameters"] = {WIDTH: [8.0, 12.0], force: [0.04, 0.06]}
+        sweep = tmp_path / f"{mode}.toml"
+        sweep.write_text(tomli_w.dumps(data))
+        out = tmp_path / mode
+        assert run_sweep(sweep, out, progress=False).ok
+        drawn.clear()
+        page = build_sweep_report(out, max_strain=1.0).read_text()
+        others, xlabel = drawn[0]
+        if mode == "zip":  # W and f move together: one series, the label names both
+            assert others == [] and xlabel == f"{WIDTH} (with {force})"
+            assert "each combination" not in page
+        else:  # a curve per body force, and the best width for each
+            assert others == [force] and xlabel == WIDTH
+            assert "each combination" in page
+
+
 def test_example_sweep_width():
     path = REPO / "examples" / "sweep_width.toml"
     if not (REPO / "examples" / "transit_w12.toml").is_file():

@@ -587,6 +587,7 @@ def _metric_figure(
     limit: float | None,
     best: BestPoint | None,
     strain: str,
+    xlabel: str | None = None,
 ) -> str:
     from matplotlib.figure import Figure
 
@@ -647,7 +648,7 @@ def _metric_figure(
             zorder=5,
             label=f"best {best.param} = {_fmt(best.value)}",
         )
-    ax.set_xlabel(xparam)
+    ax.set_xlabel(xlabel or xparam)
     ax.set_ylabel(metric)
     ax.set_title(f"{metric}: mean and {confidence:.0%} CI over seeds", fontsize=10)
     ax.grid(alpha=0.3)
@@ -690,6 +691,7 @@ def _best_html(
     params: list[str],
     objective: str | None,
     strain: str,
+    zipped: bool = False,
 ) -> str:
     level = f"{confidence:.0%}"
     if limit is None:
@@ -735,7 +737,7 @@ def _best_html(
             "</div>"
         )
     extra = ""
-    if len(params) > 1:
+    if len(params) > 1 and not zipped:
         table = best_points(agg, xparam, limit, objective=objective, strain=strain, params=params)
         extra = f"<p>Best {html.escape(xparam)} for each combination of the other parameters:</p>"
         extra += _table_html(list(table.columns), table.values.tolist(), left=len(params) - 1)
@@ -809,7 +811,11 @@ def build_sweep_report(
     best = None
     if agg is not None and complete:
         xparam = _x_param(agg, params)
-        others = [p for p in params if p != xparam]
+        # zipped parameters move together: one curve along the first, no per-combination split
+        zipped = info.get("mode") == "zip"
+        others = [] if zipped else [p for p in params if p != xparam]
+        along = [p for p in params if p != xparam]
+        xlabel = f"{xparam} (with {', '.join(along)})" if zipped and along else xparam
         shown = _shown_metrics(agg, info.get("outputs"))
         numeric = [
             m for m in shown if m in agg.attrs["numeric_metrics"] and agg[f"{m}.n"].sum() > 0
@@ -819,13 +825,17 @@ def build_sweep_report(
             best = best_point(agg, xparam, limit, objective=objective, strain=strain, params=params)
             sections.append(
                 "<h2>Design choice</h2>"
-                + _best_html(best, agg, xparam, limit, confidence, params, objective, strain)
+                + _best_html(
+                    best, agg, xparam, limit, confidence, params, objective, strain, zipped
+                )
             )
         except ValueError as exc:
             sections.append(f"<h2>Design choice</h2><p class='warn'>{html.escape(str(exc))}</p>")
         figures = []
         for m in numeric:
-            png = _metric_figure(agg, raw, m, xparam, others, confidence, limit, best, strain)
+            png = _metric_figure(
+                agg, raw, m, xparam, others, confidence, limit, best, strain, xlabel
+            )
             figures.append(
                 f"<div class='fig'><img alt='{html.escape(m)}' "
                 f"src='data:image/png;base64,{png}'></div>"
