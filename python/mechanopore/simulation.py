@@ -35,12 +35,7 @@ from mechanopore.analysis.fields import field_means
 from mechanopore.config import ConfigError, RunConfig, dump_config, load_config
 from mechanopore.io.atomic import atomic_savez, atomic_write_text, write_json
 from mechanopore.io.progress import ProgressBar
-from mechanopore.io.provenance import (
-    folder_trajectory_version,
-    provenance,
-    trajectory_version,
-    write_engine_stamp,
-)
+from mechanopore.io.provenance import engine_mismatch, provenance, write_engine_stamp
 from mechanopore.io.trajectory import TrajectoryWriter, truncate_after
 
 THERMO_COLUMNS = (
@@ -150,12 +145,11 @@ class Simulation:
                     "use another folder or --fresh"
                 )
             self._check_same_run(config, saved)
-            held, ours = folder_trajectory_version(self.out), trajectory_version()
-            if held != ours:
+            mismatch = engine_mismatch(self.out)
+            if mismatch:
                 raise SimulationError(
-                    f"{self.out} holds a checkpoint of engine trajectory version {held}; this "
-                    f"engine's is {ours} and would not continue it bitwise; use another folder "
-                    "or --fresh"
+                    f"{self.out} holds a checkpoint of {mismatch}, which would not continue it "
+                    "bitwise; use another folder or --fresh"
                 )
             config = saved.with_overrides(
                 steps=config.run.steps, threads=threads or config.run.threads

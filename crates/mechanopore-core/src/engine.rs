@@ -751,7 +751,6 @@ impl Engine {
         }
         if recompute_forces {
             e.compute_forces(0.0);
-            e.add_wall_forces();
             e.scatter_forces_only();
         }
         Ok(e)
@@ -1146,37 +1145,24 @@ impl Engine {
         }
         let mut virial: f64 = strip_virial.iter().sum();
         virial += self.long_pairs_and_membranes();
-        // the wall and body forces come after, per particle: in the step they are fused into
-        // the kick (`kick_and_scatter`), elsewhere `add_wall_forces` adds them
-        self.virial = virial;
-    }
-
-    /// Adds the wall and body forces to the working forces and their virial to the total (the
-    /// same sums, in the same order, as the step's fused kick).
-    fn add_wall_forces(&mut self) {
-        let n = self.st.len();
-        let out = (
-            SyncPtr(self.work.fx.as_mut_ptr()),
-            SyncPtr(self.work.fy.as_mut_ptr()),
-            SyncPtr(self.work.tq.as_mut_ptr()),
-        );
+        // walls and body force, per particle
         let wc = WallCtx::new(&self.walls, self.wall, &self.model, self.step);
         let work = &self.work;
         let wall_virial: Vec<f64> = self.pool.map(n.div_ceil(CHUNK), |c| {
             let mut v = 0.0;
             for k in c * CHUNK..((c + 1) * CHUNK).min(n) {
                 let (fx, fy, tq) = wc.force(work, k, &mut v);
-                // SAFETY: chunks are disjoint ranges of k, and nothing else reads these entries
-                // while the region runs (the force reads positions, velocities and spins only).
+                // SAFETY: chunks are disjoint ranges of k; pair phases are finished.
                 unsafe {
-                    *out.0.at(k) += fx;
-                    *out.1.at(k) += fy;
-                    *out.2.at(k) += tq;
+                    *out.fx.at(k) += fx;
+                    *out.fy.at(k) += fy;
+                    *out.tq.at(k) += tq;
                 }
             }
             v
         });
-        self.virial += wall_virial.iter().sum::<f64>();
+        virial += wall_virial.iter().sum::<f64>();
+        self.virial = virial;
     }
 
     /// Sorts the particles by cell into `order` and `cell_start`: a stable counting sort, so the
@@ -1326,14 +1312,12 @@ impl Engine {
         virial
     }
 
-    /// The wall and body forces (fused here: one pass less over the particles), then the second
-    /// half-kick with the new forces, and stores them (master order).
+    /// Second half-kick with the new forces, and stores them (master order).
     fn kick_and_scatter(&mut self) {
         let n = self.st.len();
         let half_dt = 0.5 * self.model.dt;
         let (inv_m, inv_i) = (1.0 / self.model.mass, 1.0 / self.model.inertia);
         let spin_on = self.model.spin;
-        let wc = WallCtx::new(&self.walls, self.wall, &self.model, self.step);
         let st = &mut self.st;
         let p = (
             SyncPtr(st.vx.as_mut_ptr()),
@@ -1345,29 +1329,24 @@ impl Engine {
         );
         let order = &self.order;
         let w = &self.work;
-        let wall_virial: Vec<f64> = self.pool.map(n.div_ceil(CHUNK), |c| {
-            let mut v = 0.0;
+        self.pool.for_each(n.div_ceil(CHUNK), |c| {
             for k in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                let (wfx, wfy, wtq) = wc.force(w, k, &mut v);
-                let (fx, fy, tq) = (w.fx[k] + wfx, w.fy[k] + wfy, w.tq[k] + wtq);
                 let i = order[k] as usize;
                 // SAFETY: order is a permutation, so each i is written by one k only.
                 unsafe {
-                    *p.0.at(i) += half_dt * (*p.3.at(i) + fx) * inv_m;
-                    *p.1.at(i) += half_dt * (*p.4.at(i) + fy) * inv_m;
-                    *p.3.at(i) = fx;
-                    *p.4.at(i) = fy;
+                    *p.0.at(i) += half_dt * (*p.3.at(i) + w.fx[k]) * inv_m;
+                    *p.1.at(i) += half_dt * (*p.4.at(i) + w.fy[k]) * inv_m;
+                    *p.3.at(i) = w.fx[k];
+                    *p.4.at(i) = w.fy[k];
                     if spin_on {
-                        *p.2.at(i) += half_dt * (*p.5.at(i) + tq) * inv_i;
-                        *p.5.at(i) = tq;
+                        *p.2.at(i) += half_dt * (*p.5.at(i) + w.tq[k]) * inv_i;
+                        *p.5.at(i) = w.tq[k];
                     } else {
                         *p.5.at(i) = 0.0;
                     }
                 }
             }
-            v
         });
-        self.virial += wall_virial.iter().sum::<f64>();
     }
 
     fn scatter_forces_only(&mut self) {
@@ -1387,7 +1366,6 @@ impl Engine {
     /// of the current step, through the cell list; master order. The state is not changed.
     pub fn evaluate_forces(&mut self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         self.compute_forces(0.0);
-        self.add_wall_forces();
         let n = self.st.len();
         let (mut fx, mut fy, mut tq) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
         for k in 0..n {

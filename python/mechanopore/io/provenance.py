@@ -77,6 +77,15 @@ def folder_trajectory_version(folder: str | os.PathLike) -> int | None:
         return None
 
 
+def engine_mismatch(folder: str | os.PathLike) -> str | None:
+    """``None`` when ``folder`` holds this engine's trajectories; else what it holds, for an
+    error message ("engine trajectory version 2; this engine's is 3")."""
+    held, ours = folder_trajectory_version(folder), trajectory_version()
+    if held == ours:
+        return None
+    return f"engine trajectory version {held}; this engine's is {ours}"
+
+
 def provenance() -> dict[str, Any]:
     """Versions and commit, for every output's summary."""
     from mechanopore import _core

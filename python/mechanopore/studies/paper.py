@@ -30,7 +30,7 @@ from typing import Any
 from mechanopore.config import parse_config
 from mechanopore.io.atomic import write_json
 from mechanopore.io.progress import ProgressBar
-from mechanopore.io.provenance import folder_trajectory_version, provenance, trajectory_version
+from mechanopore.io.provenance import engine_mismatch, provenance
 
 PAPER_WIDTHS = (8.0, 12.0, 16.0)
 PAPER_STRAIGHT = (0.04, 0.08, 0.2, 0.5)
@@ -169,7 +169,7 @@ def run_study(
         summ = out / "runs" / r.name / "summary.json"
         # a run of another engine version is not done: its transit refuses the folder, and the
         # study reports that run as failed with the reason
-        if summ.exists() and folder_trajectory_version(summ.parent) == trajectory_version():
+        if summ.exists() and engine_mismatch(summ.parent) is None:
             s = json.loads(summ.read_text())
             if s.get("status") == "complete":
                 status[r.name] = {"status": "complete", "error": None}

@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from mechanopore.config import ConfigError, RunConfig, load_config, parse_config, run_identity
-from mechanopore.io.provenance import folder_trajectory_version, trajectory_version
+from mechanopore.io.provenance import engine_mismatch
 
 CACHE_PATTERNS = ("flow_*.npz", "quiescent_*.npz")
 # the cache's own names: <what>_<16 hex digits of the configuration hash>.npz (a run folder's
@@ -46,7 +46,6 @@ def index_complete_runs(folders: Iterable[str | os.PathLike]) -> dict[str, Path]
     skipped.
     """
     found: dict[str, Path] = {}
-    ours = trajectory_version()
     for root in folders:
         root = Path(root).expanduser()
         if not root.is_dir():
@@ -62,7 +61,7 @@ def index_complete_runs(folders: Iterable[str | os.PathLike]) -> dict[str, Path]
                 continue
             if status != "complete":
                 continue
-            if folder_trajectory_version(folder) != ours:
+            if engine_mismatch(folder):
                 continue  # another engine's trajectory: not this run
             try:
                 cfg = load_config(cfg_path)

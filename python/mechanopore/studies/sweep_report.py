@@ -519,12 +519,9 @@ def summary_rows(
     ``analysis.transit`` equivalents, or every metric.
     """
     params = _params_of(agg, params)
-    metrics = list(agg.attrs.get("metrics") or metric_names(agg, params))
-    if outputs:
-        shown = [m for m in metrics if m in outputs]
-    else:
-        shown = [m for m in _CONTRACT_METRICS if m in metrics]
-        shown = shown or [m for m in HEADLINE_METRICS if m in metrics] or metrics
+    shown = _shown_metrics(agg, outputs)
+    if not outputs:  # the contract's names alone where present (not their equivalents too)
+        shown = [m for m in shown if m in _CONTRACT_METRICS] or shown
     headers = [*params, "runs", *shown]
     rows = []
     for _, r in agg.iterrows():

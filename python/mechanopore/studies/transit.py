@@ -48,7 +48,7 @@ from mechanopore.config import (
 from mechanopore.io.atomic import atomic_savez, write_json
 from mechanopore.io.progress import ProgressBar
 from mechanopore.io.provenance import (
-    folder_trajectory_version,
+    engine_mismatch,
     provenance,
     trajectory_version,
     write_engine_stamp,
@@ -430,12 +430,11 @@ def run_transit(
             raise SimulationError(
                 f"{out} holds a transit of another configuration; use a new folder"
             )
-        held, ours = folder_trajectory_version(out), trajectory_version()
-        if held != ours:  # its checkpoint and results are another engine's trajectory
+        mismatch = engine_mismatch(out)
+        if mismatch:  # its checkpoint and results are another engine's trajectory
             raise SimulationError(
-                f"{out} holds a transit of engine trajectory version {held}; this engine's is "
-                f"{ours} and would not reproduce it (its results would mix two engines); use a "
-                "new folder"
+                f"{out} holds a transit of {mismatch}, which would not reproduce it (its "
+                "results would mix two engines); use a new folder"
             )
         if summary_path.exists():
             summary = json.loads(summary_path.read_text())
