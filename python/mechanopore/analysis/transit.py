@@ -12,8 +12,14 @@ A transit run folder holds (contract with ``mechanopore.studies``)::
     summary.json      status, seed, wall-crossing rate, wall time, provenance, config, ...
 
 :func:`load_run` reads a folder into a :class:`TransitRun`; :func:`transit_metrics` turns it into
-the series and scalars used by the report.  Everything is NaN/None-safe: a run that never reaches
-an event (it failed, or stopped early) gives NaN or None for that event, never an exception.
+the series and scalars used by the report, a :class:`TransitMetrics` (one field per metric group,
+also readable as a mapping: ``m["scalars"]``).  Each group has its own step function —
+:func:`centroid_x`, :func:`strain_windows`, :func:`strain_series`, :func:`transit_events`,
+:func:`event_strain_windows`, :func:`event_strains`, :func:`capsule_shapes`,
+:func:`speed_series`, :func:`speed_vs_x`, :func:`transit_zone_speeds`, :func:`drift_series`,
+:func:`run_flow_estimates`, :func:`scalar_metrics`, :func:`metric_settings` — which
+:func:`transit_metrics` chains.  Everything is NaN/None-safe: a run that never reaches an event
+(it failed, or stopped early) gives NaN or None for that event, never an exception.
 
 Conventions and choices (all lengths in rc, 1 rc = 0.5 µm; times in τ)
 ---------------------------------------------------------------------
@@ -65,7 +71,8 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass, field
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -89,18 +96,40 @@ from mechanopore.analysis.strain import (
 __all__ = [
     "ANCHOR",
     "CONTRACT_ALIASES",
+    "METRIC_GROUPS",
     "PAPER_REGIONS",
     "RC_UM",
     "SCALAR_KEYS",
+    "TransitMetrics",
     "TransitRun",
+    "beyond_fit_fraction",
+    "capsule_shapes",
+    "capsule_steady_shape",
+    "centroid_x",
     "channel_height",
+    "drift_series",
+    "event_strain_windows",
+    "event_strains",
     "event_thresholds",
+    "exchange_rates",
     "first_passage_speed",
     "flow_estimates",
     "load_run",
+    "metric_settings",
     "persistence_length",
+    "pore_density_integral",
+    "run_flow_estimates",
+    "scalar_metrics",
     "sector_means",
+    "speed_series",
+    "speed_steadiness",
+    "speed_vs_x",
+    "strain_persistence",
+    "strain_series",
+    "strain_windows",
+    "transit_events",
     "transit_metrics",
+    "transit_zone_speeds",
     "zone_speeds",
 ]
 
@@ -548,33 +577,11 @@ def flow_estimates(
             x = np.asarray(flow["x"], np.float64).reshape(-1)
             y = np.asarray(flow["y"], np.float64).reshape(-1)
             dens = np.asarray(flow["density"], np.float64).reshape(-1, x.size, y.size)[0]
-            vx = np.asarray(flow["vx"], np.float64).reshape(-1, x.size, y.size)[0]
-            dx = float(np.median(np.diff(x))) if x.size > 1 else lx
-            dy = float(np.median(np.diff(y))) if y.size > 1 else 1.0
-            flux_col = np.nansum(dens * vx, axis=1) * dy
-            has = np.isfinite(dens).any(axis=1)
-            n_tot = float(np.nansum(dens) * dx * dy)
-            if has.any() and n_tot > 0 and area > 0:
-                rho = n_tot / area
-                q = float(np.mean(flux_col[has])) / rho
-                out["flux_Q"], out["rho_fluid"] = q, rho
-                out["u_inlet_mean"] = q / h_inlet
-                if q > 0 and body_force > 0:
-                    out["eta_app"] = rho * body_force * lx / (12.0 * q * int_h3)
-            w = np.where(np.isfinite(dens), dens, 0.0)
-            ybx, ytx = channel_height(wall_bottom, wall_top, x)
-            mid, half = 0.5 * (ybx + ytx), 0.5 * (ytx - ybx)
-            core = np.abs(y[None, :] - mid[:, None]) < 0.5 * half[:, None]
-            for key, name, mask in (
-                ("temp_y", "T_mean", np.ones_like(core)),
-                ("temp_y", "T_core", core),
-                ("temp_spin", "T_spin", np.ones_like(core)),
-            ):
-                if key in flow:
-                    tv = np.asarray(flow[key], np.float64).reshape(-1, x.size, y.size)[0]
-                    ok = np.isfinite(tv) & mask & (w > 0)
-                    if ok.any():
-                        out[name] = float(np.sum(tv[ok] * w[ok]) / np.sum(w[ok]))
+            rho_fluid = _flow_flux(
+                flow, x, y, dens, lx=lx, body_force=body_force, area=area, int_h3=int_h3, out=out
+            )
+            rho = rho if rho_fluid is None else rho_fluid
+            _flow_temperatures(flow, x, y, dens, wall_bottom, wall_top, out)
         except (ValueError, IndexError):
             pass
     groups = dimensionless_groups(
@@ -592,8 +599,69 @@ def flow_estimates(
     return out
 
 
+def _flow_flux(
+    flow: dict[str, np.ndarray],
+    x: np.ndarray,
+    y: np.ndarray,
+    dens: np.ndarray,
+    *,
+    lx: float,
+    body_force: float,
+    area: float,
+    int_h3: float,
+    out: dict[str, float],
+) -> float | None:
+    """Part of :func:`flow_estimates`: sets ``flux_Q`` (volume flux, rc²/τ), ``rho_fluid``
+    (N / fluid area, rc⁻²), ``u_inlet_mean`` (Q / h_inlet, rc/τ) and ``eta_app`` (lubrication
+    estimate) in ``out`` from the binned density ``dens`` (nx, ny) and vx; returns the fluid
+    density, or None when there is no fluid (``out`` unchanged)."""
+    vx = np.asarray(flow["vx"], np.float64).reshape(-1, x.size, y.size)[0]
+    dx = float(np.median(np.diff(x))) if x.size > 1 else lx
+    dy = float(np.median(np.diff(y))) if y.size > 1 else 1.0
+    flux_col = np.nansum(dens * vx, axis=1) * dy
+    has = np.isfinite(dens).any(axis=1)
+    n_tot = float(np.nansum(dens) * dx * dy)
+    if not (has.any() and n_tot > 0 and area > 0):
+        return None
+    rho = n_tot / area
+    q = float(np.mean(flux_col[has])) / rho
+    out["flux_Q"], out["rho_fluid"] = q, rho
+    out["u_inlet_mean"] = q / out["h_inlet"]
+    if q > 0 and body_force > 0:
+        out["eta_app"] = rho * body_force * lx / (12.0 * q * int_h3)
+    return rho
+
+
+def _flow_temperatures(
+    flow: dict[str, np.ndarray],
+    x: np.ndarray,
+    y: np.ndarray,
+    dens: np.ndarray,
+    wall_bottom: np.ndarray,
+    wall_top: np.ndarray,
+    out: dict[str, float],
+) -> None:
+    """Part of :func:`flow_estimates`: sets the density-weighted temperatures (kBT units)
+    ``T_mean`` (temp_y over all bins), ``T_core`` (temp_y of the bins within ±¼ H of the local
+    centreline) and ``T_spin`` (temp_spin) in ``out``, where the flow has those fields."""
+    w = np.where(np.isfinite(dens), dens, 0.0)
+    ybx, ytx = channel_height(wall_bottom, wall_top, x)
+    mid, half = 0.5 * (ybx + ytx), 0.5 * (ytx - ybx)
+    core = np.abs(y[None, :] - mid[:, None]) < 0.5 * half[:, None]
+    for key, name, mask in (
+        ("temp_y", "T_mean", np.ones_like(core)),
+        ("temp_y", "T_core", core),
+        ("temp_spin", "T_spin", np.ones_like(core)),
+    ):
+        if key in flow:
+            tv = np.asarray(flow[key], np.float64).reshape(-1, x.size, y.size)[0]
+            ok = np.isfinite(tv) & mask & (w > 0)
+            if ok.any():
+                out[name] = float(np.sum(tv[ok] * w[ok]) / np.sum(w[ok]))
+
+
 # --------------------------------------------------------------------------------------------
-# Metrics
+# Metric helpers (private)
 # --------------------------------------------------------------------------------------------
 
 
@@ -658,8 +726,84 @@ def _peak(df: pd.DataFrame, col: str, lo: float, hi: float) -> tuple[float, floa
     return float(vals[i]), float(sel["x"].iloc[i])
 
 
-def transit_metrics(run: TransitRun, window: float = 2.0) -> dict[str, Any]:
-    """All metrics of one run (see the module docstring).  Returns a dict with:
+# --------------------------------------------------------------------------------------------
+# The typed result
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True, eq=False)
+class TransitMetrics(Mapping[str, Any]):
+    """All metrics of one run, one field per metric group (what :func:`transit_metrics` returns).
+
+    It is also a read-only :class:`~collections.abc.Mapping` of its field names to their values
+    (``m["scalars"]``, ``m.get("events")``, ``"drift" in m``, ``m.keys()`` in field order), so code
+    written for the former plain dict keeps working; :meth:`as_dict` gives that dict.  The groups
+    themselves are the same mutable objects as before (dicts, DataFrames, arrays).
+
+    Fields (lengths in rc, times in τ, strains as fractions, pore densities in pores/mm²):
+
+    * ``name`` — the run's name.
+    * ``windows`` — :class:`WindowedStrain` of the strain windows (:func:`strain_windows`).
+    * ``strain_series`` — DataFrame, one row per window (:func:`strain_series`).
+    * ``events`` — event name -> dict threshold, mode, frame, time, centroid_x
+      (:func:`transit_events`).
+    * ``event_strain`` — event name -> (Nc,) bond strains of its window (:func:`event_strains`).
+    * ``entry_strain`` — ``event_strain["entry"]`` (the same array).
+    * ``shapes`` — entry / middle / exit / end / steady -> dict class, metrics, contour
+      (:func:`capsule_shapes`).
+    * ``speed`` — DataFrame time, x, x_um, speed (:func:`speed_series`).
+    * ``speed_vs_x`` — DataFrame x, x_um, speed (:func:`speed_vs_x`).
+    * ``zones`` — zone -> mean first-passage speed (:func:`transit_zone_speeds`).
+    * ``drift`` — DataFrame time, area_drift, perimeter_drift, n_inside (:func:`drift_series`).
+    * ``flow`` — flow estimates of the developed flow (:func:`run_flow_estimates`).
+    * ``scalars`` — dict whose keys are exactly :data:`SCALAR_KEYS`, in that order
+      (:func:`scalar_metrics`).
+    * ``settings`` — window, anchor and regions used (:func:`metric_settings`).
+    """
+
+    name: str
+    windows: WindowedStrain
+    strain_series: pd.DataFrame
+    events: dict[str, dict[str, Any]]
+    event_strain: dict[str, np.ndarray]
+    entry_strain: np.ndarray
+    shapes: dict[str, dict[str, Any]]
+    speed: pd.DataFrame
+    speed_vs_x: pd.DataFrame
+    zones: dict[str, float]
+    drift: pd.DataFrame
+    flow: dict[str, float]
+    scalars: dict[str, Any]
+    settings: dict[str, Any]
+
+    def __getitem__(self, key: str) -> Any:
+        if key not in _METRIC_SET:
+            raise KeyError(key)
+        return getattr(self, key)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(METRIC_GROUPS)
+
+    def __len__(self) -> int:
+        return len(METRIC_GROUPS)
+
+    def as_dict(self) -> dict[str, Any]:
+        """The groups as a plain dict (field order; the values are not copied)."""
+        return {k: getattr(self, k) for k in METRIC_GROUPS}
+
+
+#: The metric groups: the field names of :class:`TransitMetrics` (its mapping keys), in order.
+METRIC_GROUPS = tuple(f.name for f in fields(TransitMetrics))
+_METRIC_SET = frozenset(METRIC_GROUPS)
+
+
+# --------------------------------------------------------------------------------------------
+# Metrics: one function per step
+# --------------------------------------------------------------------------------------------
+
+
+def transit_metrics(run: TransitRun, window: float = 2.0) -> TransitMetrics:
+    """All metrics of one run (see the module docstring), as a :class:`TransitMetrics`.
 
     ``windows`` (:class:`WindowedStrain`, front-anchored, anchor "angle"), ``strain_series``
     (DataFrame per window: x, x_um, time, n_frames, avg_positive, mean_positive, frac_positive,
@@ -672,32 +816,95 @@ def transit_metrics(run: TransitRun, window: float = 2.0) -> dict[str, Any]:
     metrics, contour; None-valued when not available), ``speed`` (DataFrame time, x, speed),
     ``speed_vs_x`` (DataFrame x, x_um, speed), ``zones`` (zone -> speed), ``drift`` (DataFrame
     time, area_drift, perimeter_drift, n_inside), ``flow`` (flow estimates), ``scalars`` (the
-    :data:`SCALAR_KEYS`), and ``settings``.
+    :data:`SCALAR_KEYS`), and ``settings``.  Each group is also available as ``m["group"]``.
     """
-    r = np.asarray(run.regions, dtype=np.float64)
-    nc = run.nc
-    f = run.n_frames
-    t = np.asarray(run.time, dtype=np.float64)
-    finite_frames = f > 0 and np.isfinite(run.beads).all()
-    cen = run.centroid() if finite_frames else np.full((f, 2), _NAN)
-    cx = cen[:, 0]
+    cx = centroid_x(run)
+    windows = strain_windows(run, window)
+    series = strain_series(run, windows)
+    events = transit_events(run)
+    ev_windows = event_strain_windows(run, events, window)
+    event_strain = event_strains(ev_windows, run.nc)
+    shapes = capsule_shapes(run, windows, ev_windows, cx=cx)
+    zones = transit_zone_speeds(run, events, cx=cx)
+    drift = drift_series(run)
+    flow = run_flow_estimates(run)
+    scalars = scalar_metrics(
+        run,
+        cx=cx,
+        series=series,
+        entry=ev_windows.get("entry"),
+        event_strain=event_strain,
+        shapes=shapes,
+        zones=zones,
+        drift=drift,
+        flow=flow,
+    )
+    return TransitMetrics(
+        name=run.name,
+        windows=windows,
+        strain_series=series,
+        events=events,
+        event_strain=event_strain,
+        entry_strain=event_strain["entry"],
+        shapes=shapes,
+        speed=speed_series(run, cx=cx),
+        speed_vs_x=speed_vs_x(run, window, cx=cx),
+        zones=zones,
+        drift=drift,
+        flow=flow,
+        scalars=scalars,
+        settings=metric_settings(run, window),
+    )
 
-    # ---- strain series
-    if finite_frames:
-        ws = windowed_strain(run.beads, run.l0_q, window=window, anchor=ANCHOR)
-    else:
-        ws = _empty_windows(nc, window)
-    series = _window_table(ws, t) if ws.centres.size else _empty_series()
+
+def _finite_frames(run: TransitRun) -> bool:
+    """True when the run has frames and every bead coordinate is finite."""
+    return bool(run.n_frames > 0 and np.isfinite(run.beads).all())
+
+
+def _times(run: TransitRun) -> np.ndarray:
+    return np.asarray(run.time, dtype=np.float64)
+
+
+def _regions(run: TransitRun) -> np.ndarray:
+    return np.asarray(run.regions, dtype=np.float64)
+
+
+def centroid_x(run: TransitRun) -> np.ndarray:
+    """Area-centroid x (F,) of the membrane polygon in every frame (rc, unwrapped); all NaN
+    when some bead coordinate is not finite."""
+    cen = run.centroid() if _finite_frames(run) else np.full((run.n_frames, 2), _NAN)
+    return cen[:, 0]
+
+
+def strain_windows(run: TransitRun, window: float = 2.0) -> WindowedStrain:
+    """Front-anchored (:data:`ANCHOR`) window-averaged bond strains (fractions) over windows of
+    ``window`` rc of centroid travel on the grid of multiples of ``window/2`` (centres in rc);
+    no windows when the run has no (finite) frames."""
+    if _finite_frames(run):
+        return windowed_strain(run.beads, run.l0_q, window=window, anchor=ANCHOR)
+    return _empty_windows(run.nc, window)
+
+
+def strain_series(run: TransitRun, windows: WindowedStrain) -> pd.DataFrame:
+    """The per-window table of ``windows`` (:func:`strain_windows`): x (rc), x_um (µm), time
+    (mean τ of the window's frames), n_frames, the strain statistics (fractions), the pore
+    densities rho_paper and rho_bond_mean (pores/mm²) with their extrapolation flags, and the
+    Taylor deformation taylor_D and D_xy (dimensionless) of the window contour."""
+    series = _window_table(windows, _times(run)) if windows.centres.size else _empty_series()
     if not series.empty:
-        series["taylor_D"], series["D_xy"] = _taylor_dxy(ws.contour)
+        series["taylor_D"], series["D_xy"] = _taylor_dxy(windows.contour)
+    return series
 
-    # ---- events and event windows
-    ev_def = event_thresholds(r)
+
+def transit_events(run: TransitRun) -> dict[str, dict[str, Any]]:
+    """The §6.2 events (:func:`event_thresholds`): name -> threshold (x in rc), mode, frame
+    (first frame index), time (τ) and centroid_x (rc) of that frame; frame, time and centroid_x
+    are None when the event is not reached."""
+    t = _times(run)
+    ev_def = event_thresholds(_regions(run))
+    raw = event_windows(run.beads, events=ev_def) if _finite_frames(run) else {}
     events: dict[str, dict[str, Any]] = {}
-    if finite_frames:
-        raw = event_windows(run.beads, events=ev_def)
-    else:
-        raw = {}
     for name, (thr, mode) in ev_def.items():
         e = raw.get(name)
         fr = None if e is None else e.frame
@@ -708,9 +915,18 @@ def transit_metrics(run: TransitRun, window: float = 2.0) -> dict[str, Any]:
             "time": None if fr is None else float(t[fr]),
             "centroid_x": None if fr is None else float(e.centroid_x),
         }
+    return events
+
+
+def event_strain_windows(
+    run: TransitRun, events: dict[str, dict[str, Any]], window: float = 2.0
+) -> dict[str, WindowedStrain | None]:
+    """The strain window (``window`` rc wide, centred on the event's centroid x) of every event
+    of :func:`transit_events`, as a one-window :class:`WindowedStrain`; None for an event not
+    reached (or whose window would not hold its own frame)."""
     # one windowed_strain call for all event windows (windows may overlap: fine)
     found = [k for k, e in events.items() if e["frame"] is not None]
-    event_ws: dict[str, WindowedStrain | None] = dict.fromkeys(events)
+    out: dict[str, WindowedStrain | None] = dict.fromkeys(events)
     if found:
         wev = windowed_strain(
             run.beads,
@@ -721,23 +937,47 @@ def transit_metrics(run: TransitRun, window: float = 2.0) -> dict[str, Any]:
         )
         if wev.centres.size == len(found):  # every event window holds its own event frame
             for i, k in enumerate(found):
-                event_ws[k] = _pick(wev, i)
-    nan_eps = np.full(nc, _NAN)
-    event_strain = {
-        k: (w.strain[0].copy() if w is not None else nan_eps.copy()) for k, w in event_ws.items()
-    }
-    entry = event_ws.get("entry")
+                out[k] = _pick(wev, i)
+    return out
 
-    # ---- shapes
+
+def event_strains(ev_windows: dict[str, WindowedStrain | None], nc: int) -> dict[str, np.ndarray]:
+    """Event name -> (Nc,) front-anchored bond strains (fractions) of its window
+    (:func:`event_strain_windows`), all NaN for an event without a window."""
+    nan_eps = np.full(nc, _NAN)
+    return {
+        k: (w.strain[0].copy() if w is not None else nan_eps.copy()) for k, w in ev_windows.items()
+    }
+
+
+def capsule_shapes(
+    run: TransitRun,
+    windows: WindowedStrain,
+    ev_windows: dict[str, WindowedStrain | None],
+    *,
+    cx: np.ndarray | None = None,
+) -> dict[str, dict[str, Any]]:
+    """Classified window-averaged contours (rc): entry / middle / exit (the event windows),
+    end (the last strain window) and steady (:func:`capsule_steady_shape`), each a dict with
+    class (label or None), metrics (§6.4 shape metrics or None) and contour ((Nc, 2) or None)."""
     shapes: dict[str, dict[str, Any]] = {}
     for k in ("entry", "middle", "exit"):
-        w = event_ws.get(k)
+        w = ev_windows.get(k)
         shapes[k] = _shape(None if w is None else w.contour[0], run.R0)
-    shapes["end"] = _shape(ws.contour[-1] if ws.centres.size else None, run.R0)
-    # steady shape: one long window over the transit (meaningful for the straight channel)
+    shapes["end"] = _shape(windows.contour[-1] if windows.centres.size else None, run.R0)
+    shapes["steady"] = capsule_steady_shape(run, cx=cx)
+    return shapes
+
+
+def capsule_steady_shape(run: TransitRun, *, cx: np.ndarray | None = None) -> dict[str, Any]:
+    """The steady shape (meaningful for the straight channel): the contour averaged over one
+    long window spanning [r1, r4] clipped to the travelled range, classified as in
+    :func:`capsule_shapes`, plus ``segment_classes``: the classes of its four equal segments
+    (empty when the span is under 2 R0)."""
+    cx = centroid_x(run) if cx is None else cx
     steady, seg_classes = None, []
-    s_lo, s_hi = _steady_span(cx, r, run.R0)
-    if finite_frames and s_hi > s_lo:
+    s_lo, s_hi = _steady_span(cx, _regions(run), run.R0)
+    if _finite_frames(run) and s_hi > s_lo:
         span = s_hi - s_lo
         wsteady = windowed_strain(
             run.beads, run.l0_q, window=span, centres=[0.5 * (s_lo + s_hi)], anchor=ANCHOR
@@ -753,92 +993,79 @@ def transit_metrics(run: TransitRun, window: float = 2.0) -> dict[str, Any]:
             anchor=ANCHOR,
         )
         seg_classes = [_shape(c, run.R0)["class"] for c in wseg.contour]
-    shapes["steady"] = _shape(steady, run.R0)
-    shapes["steady"]["segment_classes"] = seg_classes
+    out = _shape(steady, run.R0)
+    out["segment_classes"] = seg_classes
+    return out
 
-    # ---- motion
+
+def speed_series(run: TransitRun, *, cx: np.ndarray | None = None) -> pd.DataFrame:
+    """Capsule speed vs time: DataFrame time (τ), x (rc), x_um (µm) and speed (rc/τ) from
+    :func:`~mechanopore.analysis.strain.capsule_speed` over max(5, 10 frame intervals) τ;
+    speed NaN with fewer than two frames or a non-finite centroid."""
+    cx = centroid_x(run) if cx is None else cx
+    t = _times(run)
+    f = run.n_frames
     if f >= 2 and np.isfinite(cx).all():
         tw = max(5.0, 10.0 * float(np.median(np.diff(t)))) if f > 2 else None
         u_t = capsule_speed(t, cx, window=tw)
     else:
         u_t = np.full(f, _NAN)
-    speed = pd.DataFrame({"time": t, "x": cx, "x_um": cx * RC_UM, "speed": u_t})
+    return pd.DataFrame({"time": t, "x": cx, "x_um": cx * RC_UM, "speed": u_t})
+
+
+def speed_vs_x(
+    run: TransitRun, window: float = 2.0, *, cx: np.ndarray | None = None
+) -> pd.DataFrame:
+    """Capsule speed vs x: first-passage speed (rc/τ, :func:`first_passage_speed`) between
+    successive edges ``window`` rc apart covering the travelled range; DataFrame x (bin centre,
+    rc), x_um (µm), speed (empty with fewer than two frames)."""
+    cx = centroid_x(run) if cx is None else cx
+    t = _times(run)
     xb, ub = np.empty(0), np.empty(0)
-    if f >= 2 and np.isfinite(cx).any():
+    if run.n_frames >= 2 and np.isfinite(cx).any():
         lo = window * math.floor(np.nanmin(cx) / window)
         hi = window * math.ceil(np.nanmax(cx) / window)
         edges = np.arange(lo, hi + 0.5 * window, window)
         if edges.size > 1:
             xb, ub = first_passage_speed(t, cx, edges)
-    speed_x = pd.DataFrame({"x": xb, "x_um": xb * RC_UM, "speed": ub})
-    zones = zone_speeds(
-        t,
+    return pd.DataFrame({"x": xb, "x_um": xb * RC_UM, "speed": ub})
+
+
+def transit_zone_speeds(
+    run: TransitRun, events: dict[str, dict[str, Any]], *, cx: np.ndarray | None = None
+) -> dict[str, float]:
+    """Mean first-passage speed (rc/τ) in each zone of the module docstring (inlet, converging,
+    entering, constriction, exit, diverging; :func:`zone_speeds`), the zones bounded by the
+    regions and the centroid x of the front_entry and exit events; NaN if not traversed."""
+    cx = centroid_x(run) if cx is None else cx
+    return zone_speeds(
+        _times(run),
         cx,
-        r,
+        _regions(run),
         events["front_entry"]["centroid_x"],
         events["exit"]["centroid_x"],
     )
-    ttime = float(transit_time(t, cx, r[1], r[4])) if f >= 2 else _NAN
-    # constant-speed check over the steady span: first-passage speeds of ~10 rc segments
-    nseg = max(2, int(round((s_hi - s_lo) / (10.0 * (run.lx / 300.0))))) if s_hi > s_lo else 2
-    seg_edges = np.linspace(s_lo, s_hi, nseg + 1) if s_hi > s_lo else np.array([0.0, 1.0, 2.0])
-    if f >= 2:
-        sc, su = first_passage_speed(t, cx, seg_edges)
-    else:
-        sc, su = seg_edges[1:], np.full(nseg, _NAN)
-    if s_hi > s_lo and np.isfinite(su).all() and su.size >= 2 and np.mean(su) > 0:
-        speed_cv = float(np.std(su, ddof=1) / np.mean(su))
-        slope = float(np.polyfit(sc, su, 1)[0])
-        speed_trend = float(slope * (s_hi - s_lo) / np.mean(su))
-    else:
-        speed_cv = speed_trend = _NAN
 
-    # ---- conservation and exchange
-    if finite_frames:
+
+def drift_series(run: TransitRun) -> pd.DataFrame:
+    """Conservation and exchange vs time: DataFrame time (τ), area_drift and perimeter_drift
+    (relative to area_q and Nc·l0_q, dimensionless; NaN without finite frames) and n_inside
+    (fluid particles inside the membrane; NaN where not counted)."""
+    if _finite_frames(run):
         ad = area_drift(run.beads, run.area_q)
-        pdr = perimeter_drift(run.beads, nc * run.l0_q)
+        pdr = perimeter_drift(run.beads, run.nc * run.l0_q)
     else:
-        ad = pdr = np.full(f, _NAN)
-    drift = pd.DataFrame(
-        {"time": t, "area_drift": ad, "perimeter_drift": pdr, "n_inside": run.n_inside}
-    )
-    n_in = np.asarray(run.n_inside, dtype=np.float64)
-    valid = np.flatnonzero(np.isfinite(n_in))
-    if valid.size >= 2 and t[valid[-1]] > t[valid[0]]:
-        nv = n_in[valid]
-        dur = float(t[valid[-1]] - t[valid[0]])
-        exchange_rate = float(np.abs(np.diff(nv)).sum() / dur)
-        net_rate = float((nv[-1] - nv[0]) / dur)
-    else:
-        exchange_rate = net_rate = _NAN
-
-    # ---- pore density over the transit
-    rho_integral = rho_mean = _NAN
-    reached_r1 = bool(f and np.isfinite(cx).any() and cx[0] <= r[1] <= np.nanmax(cx))
-    if not series.empty and reached_r1:
-        fr = np.flatnonzero((cx >= r[1]) & (cx <= r[4]))
-        if fr.size >= 2:
-            rho_f = np.interp(cx[fr], series["x"].to_numpy(), series["rho_paper"].to_numpy())
-            rho_integral = float(np.trapezoid(rho_f, t[fr]))
-            span_t = float(t[fr[-1]] - t[fr[0]])
-            rho_mean = rho_integral / span_t if span_t > 0 else _NAN
-
-    # ---- persistence
-    base_sel = (
-        series[(series["x"] >= 0.5 * (r[0] + r[1])) & (series["x"] <= r[1])]
-        if not series.empty
-        else series
-    )
-    baseline = float(np.median(base_sel["avg_positive"])) if len(base_sel) else 0.0
-    persist = (
-        persistence_length(series["x"], series["avg_positive"], r[1], r[4], baseline)
-        if not series.empty
-        else _NAN
+        ad = pdr = np.full(run.n_frames, _NAN)
+    return pd.DataFrame(
+        {"time": _times(run), "area_drift": ad, "perimeter_drift": pdr, "n_inside": run.n_inside}
     )
 
-    # ---- flow
+
+def run_flow_estimates(run: TransitRun) -> dict[str, float]:
+    """:func:`flow_estimates` of the run's developed flow, with the ring's kBT and spring
+    constant from the run's config (defaults 0.1 and 800)."""
     conf = run.summary.get("config") or {}
-    flow = flow_estimates(
+    return flow_estimates(
         run.flow,
         run.wall_bottom,
         run.wall_top,
@@ -850,32 +1077,136 @@ def transit_metrics(run: TransitRun, window: float = 2.0) -> dict[str, Any]:
         ks=float((conf.get("capsule") or {}).get("spring_constant", 800.0)),
     )
 
-    # ---- scalars
-    irow = 0 if entry is not None else None
-    ent = entry.to_frame() if entry is not None else pd.DataFrame()
-    entry_rho = pore_density(float(entry.avg_positive[0])) if entry is not None else None
-    entry_bond_rho = (
-        float(pore_density(entry.strain[0]).values.mean()) if entry is not None else _NAN
+
+def metric_settings(run: TransitRun, window: float = 2.0) -> dict[str, Any]:
+    """The analysis settings: window (rc), anchor rule and the regions r0..r5 (rc) used."""
+    return {"window": window, "anchor": ANCHOR, "regions": _regions(run).tolist()}
+
+
+def speed_steadiness(run: TransitRun, *, cx: np.ndarray | None = None) -> tuple[float, float]:
+    """Constant-speed check over the steady span ([r1, r4] clipped to the travelled range):
+    (coefficient of variation, relative linear trend over the span) of the first-passage
+    speeds of ~10-rc segments (scaled with lx); both dimensionless, NaN when not computable."""
+    cx = centroid_x(run) if cx is None else cx
+    t = _times(run)
+    s_lo, s_hi = _steady_span(cx, _regions(run), run.R0)
+    nseg = max(2, int(round((s_hi - s_lo) / (10.0 * (run.lx / 300.0))))) if s_hi > s_lo else 2
+    seg_edges = np.linspace(s_lo, s_hi, nseg + 1) if s_hi > s_lo else np.array([0.0, 1.0, 2.0])
+    if run.n_frames >= 2:
+        sc, su = first_passage_speed(t, cx, seg_edges)
+    else:
+        sc, su = seg_edges[1:], np.full(nseg, _NAN)
+    if s_hi > s_lo and np.isfinite(su).all() and su.size >= 2 and np.mean(su) > 0:
+        speed_cv = float(np.std(su, ddof=1) / np.mean(su))
+        slope = float(np.polyfit(sc, su, 1)[0])
+        speed_trend = float(slope * (s_hi - s_lo) / np.mean(su))
+    else:
+        speed_cv = speed_trend = _NAN
+    return speed_cv, speed_trend
+
+
+def exchange_rates(run: TransitRun) -> tuple[float, float]:
+    """(mean |Δn_inside| per τ between the counted frames — a lower bound on the gross fluid
+    exchange rate —, net drift of n_inside per τ); NaN with fewer than two counted frames."""
+    t = _times(run)
+    n_in = np.asarray(run.n_inside, dtype=np.float64)
+    valid = np.flatnonzero(np.isfinite(n_in))
+    if valid.size >= 2 and t[valid[-1]] > t[valid[0]]:
+        nv = n_in[valid]
+        dur = float(t[valid[-1]] - t[valid[0]])
+        return float(np.abs(np.diff(nv)).sum() / dur), float((nv[-1] - nv[0]) / dur)
+    return _NAN, _NAN
+
+
+def pore_density_integral(
+    run: TransitRun, series: pd.DataFrame, *, cx: np.ndarray | None = None
+) -> tuple[float, float]:
+    """(∫ρ_p dt in pores/mm² · τ, its time mean in pores/mm²) over the frames with
+    r1 ≤ x_c ≤ r4, ρ_p(x_c(t)) interpolated from the window series' rho_paper, trapezoidal in
+    time; NaN unless the capsule started before r1 and reached it."""
+    cx = centroid_x(run) if cx is None else cx
+    t, r, f = _times(run), _regions(run), run.n_frames
+    rho_integral = rho_mean = _NAN
+    reached_r1 = bool(f and np.isfinite(cx).any() and cx[0] <= r[1] <= np.nanmax(cx))
+    if not series.empty and reached_r1:
+        fr = np.flatnonzero((cx >= r[1]) & (cx <= r[4]))
+        if fr.size >= 2:
+            rho_f = np.interp(cx[fr], series["x"].to_numpy(), series["rho_paper"].to_numpy())
+            rho_integral = float(np.trapezoid(rho_f, t[fr]))
+            span_t = float(t[fr[-1]] - t[fr[0]])
+            rho_mean = rho_integral / span_t if span_t > 0 else _NAN
+    return rho_integral, rho_mean
+
+
+def strain_persistence(series: pd.DataFrame, regions: np.ndarray) -> tuple[float, float]:
+    """(baseline ε̄₊, persistence length in rc): the baseline is the median avg_positive of the
+    windows in [(r0+r1)/2, r1] (0 if none), the length the FWHM extent around the transit peak
+    (:func:`persistence_length`; NaN without a positive peak)."""
+    r = np.asarray(regions, dtype=np.float64)
+    base_sel = (
+        series[(series["x"] >= 0.5 * (r[0] + r[1])) & (series["x"] <= r[1])]
+        if not series.empty
+        else series
     )
-    eps_peak, eps_peak_x = _peak(series, "avg_positive", r[1], r[4])
-    sect = sector_means(event_strain["entry"])
-    extrap = bool(series["rho_paper_extrapolated"].any()) if not series.empty else False
-    # the share of the membrane (bonds x time, windows in [r1, r4] weighted by their frames)
-    # whose strain lies beyond the pore fit's 20 %, where rho_p is an extrapolation
+    baseline = float(np.median(base_sel["avg_positive"])) if len(base_sel) else 0.0
+    persist = (
+        persistence_length(series["x"], series["avg_positive"], r[1], r[4], baseline)
+        if not series.empty
+        else _NAN
+    )
+    return baseline, persist
+
+
+def beyond_fit_fraction(series: pd.DataFrame, regions: np.ndarray, nc: int) -> float:
+    """The share (0–1) of the membrane — bonds x time, the windows in [r1, r4] weighted by their
+    frames — whose strain lies beyond the pore fit's 20 %, where ρ_p is an extrapolation; NaN
+    without such windows."""
+    r = np.asarray(regions, dtype=np.float64)
     tr = series[(series["x"] >= r[1]) & (series["x"] <= r[4])] if not series.empty else series
     w = tr["n_frames"].to_numpy(dtype=float) if len(tr) else np.zeros(0)
-    beyond = (
-        float((tr["n_bonds_extrapolated"].to_numpy() * w).sum() / (run.nc * w.sum()))
+    return (
+        float((tr["n_bonds_extrapolated"].to_numpy() * w).sum() / (nc * w.sum()))
         if w.sum() > 0
         else _NAN
     )
-    summ = run.summary
-    st = shapes["steady"]
-    seg_major = None
-    if seg_classes:
-        vals = [c for c in seg_classes if c is not None]
-        seg_major = max(set(vals), key=vals.count) if vals else None
+
+
+def scalar_metrics(
+    run: TransitRun,
+    *,
+    cx: np.ndarray,
+    series: pd.DataFrame,
+    entry: WindowedStrain | None,
+    event_strain: dict[str, np.ndarray],
+    shapes: dict[str, dict[str, Any]],
+    zones: dict[str, float],
+    drift: pd.DataFrame,
+    flow: dict[str, float],
+) -> dict[str, Any]:
+    """The scalar metrics of one run: a dict whose keys are exactly :data:`SCALAR_KEYS`, in that
+    order (the sweep contract's :data:`CONTRACT_ALIASES` included), from the other steps'
+    results: ``cx`` (:func:`centroid_x`), ``series`` (:func:`strain_series`), ``entry`` (the
+    entry window of :func:`event_strain_windows`), ``event_strain``, ``shapes``, ``zones``,
+    ``drift`` and ``flow``.  Units as in the module docstring (rc, τ, strains as fractions,
+    pore densities in pores/mm²)."""
     scal: dict[str, Any] = {
+        **_run_scalars(run, cx),
+        **_strain_scalars(run, series, entry, event_strain["entry"]),
+        **_pore_scalars(run, series, entry, cx),
+        **_motion_scalars(run, zones, cx),
+        **_shape_scalars(shapes),
+        **_conservation_scalars(run, drift),
+        **_flow_scalars(flow),
+    }
+    scal.update({alias: scal[key] for alias, key in CONTRACT_ALIASES.items()})
+    return {k: scal.get(k) for k in SCALAR_KEYS}
+
+
+def _run_scalars(run: TransitRun, cx: np.ndarray) -> dict[str, Any]:
+    """Identity, parameters, extent and bookkeeping of the run."""
+    t, r, f = _times(run), _regions(run), run.n_frames
+    summ = run.summary
+    return {
         "name": run.name,
         "series": run.series,
         "status": run.status,
@@ -888,6 +1219,23 @@ def transit_metrics(run: TransitRun, window: float = 2.0) -> dict[str, Any]:
         "x_end": float(cx[-1]) if f else _NAN,
         "complete_transit": bool(f and np.isfinite(cx).any() and np.nanmax(cx) >= r[4]),
         "l0_q": run.l0_q,
+        "wall_crossings_per_particle_step": _num(summ.get("wall_crossings_per_particle_step")),
+        "wall_time_s": _num(summ.get("total_wall_time_s", summ.get("wall_time_s"))),
+    }
+
+
+def _strain_scalars(
+    run: TransitRun, series: pd.DataFrame, entry: WindowedStrain | None, entry_eps: np.ndarray
+) -> dict[str, Any]:
+    """Strain peaks over the transit, the entry window's statistics and sector means, the
+    baseline and the persistence length."""
+    r = _regions(run)
+    irow = 0 if entry is not None else None
+    ent = entry.to_frame() if entry is not None else pd.DataFrame()
+    eps_peak, eps_peak_x = _peak(series, "avg_positive", r[1], r[4])
+    sect = sector_means(entry_eps)
+    baseline, persist = strain_persistence(series, r)
+    return {
         "eps_pos_peak": eps_peak,
         "eps_pos_peak_x": eps_peak_x,
         "eps_pos_entry": _at(ent, irow, "avg_positive"),
@@ -900,6 +1248,24 @@ def transit_metrics(run: TransitRun, window: float = 2.0) -> dict[str, Any]:
         "strain_top_entry": sect["top"],
         "strain_rear_entry": sect["rear"],
         "strain_bottom_entry": sect["bottom"],
+        "eps_pos_baseline": baseline,
+        "persistence_length": persist,
+    }
+
+
+def _pore_scalars(
+    run: TransitRun, series: pd.DataFrame, entry: WindowedStrain | None, cx: np.ndarray
+) -> dict[str, Any]:
+    """Pore densities at the entry and at the transit peak, their integral and time mean, and
+    the extrapolation flags."""
+    r = _regions(run)
+    entry_rho = pore_density(float(entry.avg_positive[0])) if entry is not None else None
+    entry_bond_rho = (
+        float(pore_density(entry.strain[0]).values.mean()) if entry is not None else _NAN
+    )
+    rho_integral, rho_mean = pore_density_integral(run, series, cx=cx)
+    extrap = bool(series["rho_paper_extrapolated"].any()) if not series.empty else False
+    return {
         "rho_entry": entry_rho.values if entry_rho is not None else _NAN,
         "rho_peak": _peak(series, "rho_paper", r[1], r[4])[0],
         "rho_bond_mean_entry": entry_bond_rho,
@@ -908,14 +1274,33 @@ def transit_metrics(run: TransitRun, window: float = 2.0) -> dict[str, Any]:
         "rho_integral_complete": bool(math.isfinite(rho_integral) and np.nanmax(cx) >= r[4]),
         "rho_mean_transit": rho_mean,
         "rho_extrapolated": extrap,
-        "frac_beyond_fit": beyond,
-        "eps_pos_baseline": baseline,
-        "persistence_length": persist,
+        "frac_beyond_fit": beyond_fit_fraction(series, r, run.nc),
+    }
+
+
+def _motion_scalars(run: TransitRun, zones: dict[str, float], cx: np.ndarray) -> dict[str, Any]:
+    """Transit time, zone speeds, mean transit speed and the constant-speed check."""
+    t, r = _times(run), _regions(run)
+    ttime = float(transit_time(t, cx, r[1], r[4])) if run.n_frames >= 2 else _NAN
+    speed_cv, speed_trend = speed_steadiness(run, cx=cx)
+    return {
         "transit_time": ttime,
         **{f"u_{k}": v for k, v in zones.items()},
         "u_transit": (r[4] - r[1]) / ttime if math.isfinite(ttime) and ttime > 0 else _NAN,
         "speed_cv": speed_cv,
         "speed_trend": speed_trend,
+    }
+
+
+def _shape_scalars(shapes: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """Shape classes, the steady segments' agreement and the Taylor deformations."""
+    st = shapes["steady"]
+    seg_classes = st["segment_classes"]
+    seg_major = None
+    if seg_classes:
+        vals = [c for c in seg_classes if c is not None]
+        seg_major = max(set(vals), key=vals.count) if vals else None
+    return {
         "shape_entry": shapes["entry"]["class"],
         "shape_middle": shapes["middle"]["class"],
         "shape_exit": shapes["exit"]["class"],
@@ -927,43 +1312,34 @@ def transit_metrics(run: TransitRun, window: float = 2.0) -> dict[str, Any]:
         "taylor_entry": _metric(shapes["entry"], "taylor_D"),
         "taylor_exit": _metric(shapes["exit"], "taylor_D"),
         "taylor_steady": _metric(st, "taylor_D"),
+    }
+
+
+def _conservation_scalars(run: TransitRun, drift: pd.DataFrame) -> dict[str, Any]:
+    """Area and perimeter drift extremes and the fluid-exchange rates."""
+    ad = drift["area_drift"].to_numpy()
+    pdr = drift["perimeter_drift"].to_numpy()
+    n_in = np.asarray(run.n_inside, dtype=np.float64)
+    exchange_rate, net_rate = exchange_rates(run)
+    return {
         "area_drift_max": float(np.nanmax(np.abs(ad))) if np.isfinite(ad).any() else _NAN,
-        "area_drift_end": float(ad[-1]) if f else _NAN,
+        "area_drift_end": float(ad[-1]) if run.n_frames else _NAN,
         "perimeter_drift_max": float(np.nanmax(np.abs(pdr))) if np.isfinite(pdr).any() else _NAN,
         "n_inside_mean": float(np.nanmean(n_in)) if np.isfinite(n_in).any() else _NAN,
         "exchange_rate": exchange_rate,
         "n_inside_net_rate": net_rate,
-        "flux_Q": flow["flux_Q"],
-        "rho_fluid": flow["rho_fluid"],
-        "eta_app": flow["eta_app"],
-        "Re": flow["Re"],
-        "Ca_R": flow["Ca_R"],
-        "Ca_eta": flow["Ca_eta"],
-        "K_s": flow["K_s"],
+    }
+
+
+def _flow_scalars(flow: dict[str, float]) -> dict[str, Any]:
+    """The flow estimates that enter the scalar table."""
+    keys = ("flux_Q", "rho_fluid", "eta_app", "Re", "Ca_R", "Ca_eta", "K_s", "Ma")
+    return {
+        **{k: flow[k] for k in keys},
         "inlet_height": flow.get("h_inlet", _NAN),
-        "Ma": flow["Ma"],
         "T_mean": flow["T_mean"],
         "T_core": flow["T_core"],
         "T_spin": flow["T_spin"],
-        "wall_crossings_per_particle_step": _num(summ.get("wall_crossings_per_particle_step")),
-        "wall_time_s": _num(summ.get("total_wall_time_s", summ.get("wall_time_s"))),
-    }
-    scal.update({alias: scal[key] for alias, key in CONTRACT_ALIASES.items()})
-    return {
-        "name": run.name,
-        "windows": ws,
-        "strain_series": series,
-        "events": events,
-        "event_strain": event_strain,
-        "entry_strain": event_strain["entry"],
-        "shapes": shapes,
-        "speed": speed,
-        "speed_vs_x": speed_x,
-        "zones": zones,
-        "drift": drift,
-        "flow": flow,
-        "scalars": {k: scal.get(k) for k in SCALAR_KEYS},
-        "settings": {"window": window, "anchor": ANCHOR, "regions": r.tolist()},
     }
 
 
