@@ -18,7 +18,6 @@ the ratio is taken on the same machine state. Timings are noisy (±5–10 %): co
 
 from __future__ import annotations
 
-import json
 import os
 import re
 import subprocess
@@ -26,8 +25,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from mechanopore import _core
 from mechanopore.config import parse_config
+from mechanopore.engine import make_engine, run_steps, soft_start, state_of
 from mechanopore.simulation import initial_state
 
 
@@ -59,24 +58,10 @@ def time_engine(
 ) -> dict[str, Any]:
     """ns per particle-step of one case."""
     cfg = _config(case, lx, ly)
-    st = initial_state(cfg, seed=1)
-    model = cfg.engine_model(1)
-    model["dt"] = cfg.integrator.dt * 0.1
     rss0 = _rss_bytes()
-    e = _core.Engine(
-        json.dumps(model),
-        st["x"],
-        st["y"],
-        st["vx"],
-        st["vy"],
-        st["spin"],
-        st["id"],
-        st["kind"],
-        threads=threads,
-    )
-    e.run(300)
-    e.set_dt(cfg.integrator.dt)
-    e.run(200)
+    e = make_engine(cfg.engine_model(1), initial_state(cfg, seed=1), threads=threads)
+    soft_start(e, cfg.integrator.dt, 0.1, 300)
+    run_steps(e, 200, "warm-up")
     rss = _rss_bytes() - rss0
     t0 = time.perf_counter()
     e.run(steps)
@@ -137,25 +122,14 @@ def _capsule_engine(membrane: str, kb: float, threads: int) -> Any:
             "run": {"threads": threads},
         }
     )
-    st = initial_state(cfg, seed=1)
     m = cfg.engine_model(1)
     m["dt"] = cfg.integrator.dt * 0.1
-    args = [st[k] for k in ("x", "y", "vx", "vy", "spin", "id", "kind")]
-    fluid = _core.Engine(json.dumps(m), *args, threads=threads)
-    fluid.run(300)
-    snap = fluid.snapshot()
-    ins = model_builder.insert_capsules(
-        cfg, {k: snap[k] for k in ("x", "y", "vx", "vy", "spin", "id", "kind")}, seed=1
-    )
+    fluid = make_engine(m, initial_state(cfg, seed=1), threads=threads)
+    run_steps(fluid, 300, "soft start")
+    ins = model_builder.insert_capsules(cfg, state_of(fluid), seed=1)
     mc = model_builder.engine_model(cfg, 1, ins)
-    s2 = ins.state
-    e = _core.Engine(
-        json.dumps(mc),
-        *[s2[k] for k in ("x", "y", "vx", "vy", "spin", "id", "kind")],
-        step=fluid.step,
-        threads=threads,
-    )
-    e.run(200)
+    e = make_engine(mc, ins.state, step=fluid.step, threads=threads)
+    run_steps(e, 200, "warm-up")
     return e
 
 

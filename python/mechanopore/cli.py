@@ -167,8 +167,8 @@ def transit(
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress bar."),
 ) -> None:
     """One capsule transit (quiescent reference, developed flow, insertion, transit)."""
+    from mechanopore.protocols.transit import run_transit
     from mechanopore.simulation import SimulationError
-    from mechanopore.studies.transit import run_transit
 
     _check_threads(threads)
     _check_out(out_dir)
@@ -197,6 +197,14 @@ def study(
     seeds: int | None = typer.Option(None, "--seeds", min=1, help="Seeds per width."),
     out_dir: Path = typer.Option(Path("study"), "--out", help="Study folder."),
     jobs: int = typer.Option(2, "--jobs", min=1, help="Runs in parallel (one thread each)."),
+    scheduler: str | None = typer.Option(
+        None, "--scheduler", help="Run on a Dask scheduler, e.g. tcp://host:8786."
+    ),
+    cluster: str | None = typer.Option(
+        None,
+        "--cluster",
+        help="Start a Dask cluster: slurm, pbs, sge, lsf, htcondor (dask-jobqueue) or local.",
+    ),
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress display."),
     membrane: str = typer.Option(
         "permeable",
@@ -211,9 +219,20 @@ def study(
     if name != "paper":
         raise _fail(f"[bold red]error[/]: unknown study '{escape(name)}'; available: paper", 2)
     _check_out(out_dir)
+    from mechanopore.studies.executors import ExecutorError, make_executor
     from mechanopore.studies.paper import StudyError, run_study
 
     _check_membrane(membrane)
+    if scheduler and cluster:
+        raise _fail("[bold red]error[/]: --scheduler excludes --cluster", 2)
+    try:
+        executor = (
+            make_executor(1 if scheduler else jobs, scheduler=scheduler, cluster=cluster)
+            if scheduler or cluster
+            else None
+        )
+    except ExecutorError as exc:
+        raise _fail(f"[bold red]error[/]: {escape(str(exc))}", 2) from None
     try:
         res = run_study(
             out_dir,
@@ -223,11 +242,15 @@ def study(
             progress=progress,
             membrane=membrane,
             bending=bending,
+            executor=executor,
         )
     except StudyError as exc:
         raise _fail(f"[bold red]error[/]: {escape(str(exc))}", 2) from None
     except OSError as exc:
         raise _write_error(exc, out_dir) from None
+    finally:
+        if executor is not None:
+            executor.close()
     if res.get("interrupted"):
         err.print(
             f"interrupted after {res['wall_time_s'] / 60:.1f} min: {res['complete']} of "

@@ -19,12 +19,7 @@ the body force on. Steps in files count production steps from 0.
 
 from __future__ import annotations
 
-import io
 import json
-import signal
-import threading
-import time
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -34,30 +29,26 @@ from mechanopore import _core, geometry
 from mechanopore import model as model_builder
 from mechanopore.analysis.fields import field_means
 from mechanopore.config import ConfigError, RunConfig, dump_config, load_config
+from mechanopore.engine import (
+    CHECKPOINT_KEYS,
+    BlowUp,
+    Driver,
+    SimulationError,
+    interrupt_flag,
+    make_engine,
+    state_of,
+)
 from mechanopore.io.atomic import atomic_savez, atomic_write_text, write_json
+from mechanopore.io.layout import RunFolder
 from mechanopore.io.progress import ProgressBar
 from mechanopore.io.provenance import engine_mismatch, provenance, write_engine_stamp
 from mechanopore.io.trajectory import TrajectoryWriter, truncate_after
+from mechanopore.observers import THERMO_COLUMNS, Checkpoint, Progress, Thermo, Trajectory
 
-THERMO_COLUMNS = (
-    "step",
-    "time",
-    "kin_x",
-    "kin_y",
-    "kin_rot",
-    "pressure",
-    "px",
-    "py",
-    "wall_crossings",
-)
+__all__ = ["THERMO_COLUMNS", "Simulation", "SimulationError", "initial_state"]
+
 #: Wall crossings per particle-step above which a run warns loudly (physics.md §4.5).
 CROSSING_RATE_LIMIT = 1e-6
-#: Longest chunk between two returns to Python, in particle-steps (keeps Ctrl-C responsive).
-CHUNK_PARTICLE_STEPS = 4_000_000
-
-
-class SimulationError(RuntimeError):
-    """A run failed (blow-up, inconsistent resume); the message says where and why."""
 
 
 def initial_state(cfg: RunConfig, seed: int) -> dict[str, np.ndarray]:
@@ -88,32 +79,6 @@ def initial_state(cfg: RunConfig, seed: int) -> dict[str, np.ndarray]:
     }
 
 
-def _engine_error(exc: Exception) -> SimulationError:
-    return SimulationError(str(exc.args[0]) if exc.args else str(exc))
-
-
-@contextmanager
-def _sigint_flag():
-    """Turns Ctrl-C and SIGTERM into a flag checked between chunks (main thread only)."""
-    flag = threading.Event()
-    if threading.current_thread() is not threading.main_thread():
-        yield flag
-        return
-
-    def handler(signum, frame):  # noqa: ARG001
-        if flag.is_set():
-            raise KeyboardInterrupt
-        flag.set()
-
-    old = signal.signal(signal.SIGINT, handler)
-    old_term = signal.signal(signal.SIGTERM, handler)  # a cluster scheduler's stop, the same way
-    try:
-        yield flag
-    finally:
-        signal.signal(signal.SIGINT, old)
-        signal.signal(signal.SIGTERM, old_term)
-
-
 class Simulation:
     """One run of the FDPD engine with its outputs.
 
@@ -139,13 +104,14 @@ class Simulation:
     ):
         self.out = Path(out_dir)
         self.out.mkdir(parents=True, exist_ok=True)
+        self.folder = RunFolder(self.out)
         seed = seed if seed is not None else config.run.seed
         self.progress = progress
         self.warnings: list[str] = []
-        ckpt = self.out / "checkpoint.npz"
+        ckpt = self.folder.checkpoint
         self.resumed = bool(resume and ckpt.exists())
         if self.resumed:
-            saved = load_config(self.out / "config.toml")
+            saved = load_config(self.folder.config)
             if seed is not None and seed != saved.run.seed:
                 raise SimulationError(
                     f"{self.out} holds a run with seed {saved.run.seed}, not {seed}; "
@@ -176,11 +142,15 @@ class Simulation:
         self.interior: list[np.ndarray] = []
         # membrane reflections before the last resume (the engine counts from its build)
         self.bounce_offset = np.zeros(3, dtype=np.int64)
-        self.thermo_rows: list[list[float]] = []
         self.crossings_offset = 0
         self.soft_start_crossings = 0
-        self.step = 0
-        self.wall_time = 0.0
+        self.thermo = Thermo(
+            self.cfg.run.thermo_every,
+            self.cfg.run.steps,
+            self.cfg.integrator.dt,
+            self.area,
+            self._crossings,
+        )
         if self.resumed:
             self._restore(ckpt)
         else:
@@ -205,36 +175,17 @@ class Simulation:
                 + "); use another folder or --fresh"
             )
 
-    def _model_json(self, dt: float | None = None, body_force: float | None = None) -> str:
-        m = dict(self.model)
-        if dt is not None:
-            m["dt"] = dt
-        if body_force is not None:
-            m["body_force"] = [body_force, 0.0]
-        return json.dumps(m)
-
     def _make_engine(
         self, state: dict[str, np.ndarray], step: int, forces: bool, **model_kw: Any
     ) -> Any:
-        kw = {}
-        if forces:
-            kw = {"fx": state["fx"], "fy": state["fy"], "torque": state["torque"]}
-        try:
-            return _core.Engine(
-                self._model_json(**model_kw),
-                state["x"],
-                state["y"],
-                state["vx"],
-                state["vy"],
-                state["spin"],
-                state["id"],
-                state["kind"],
-                step=step,
-                threads=self.cfg.run.threads,
-                **kw,
-            )
-        except (_core.ModelError, _core.StateError) as exc:
-            raise _engine_error(exc) from exc
+        """An engine of the run's current model; ``dt`` and ``body_force`` may be overridden
+        (the soft start runs at a smaller step and without the body force)."""
+        m = dict(self.model)
+        if model_kw.get("dt") is not None:
+            m["dt"] = model_kw["dt"]
+        if model_kw.get("body_force") is not None:
+            m["body_force"] = [model_kw["body_force"], 0.0]
+        return make_engine(m, state, step=step, threads=self.cfg.run.threads, forces=forces)
 
     def _fields_grid(self) -> tuple[int, int]:
         ch = self.cfg.channel
@@ -245,17 +196,12 @@ class Simulation:
     def _fresh(self) -> None:
         # the old checkpoint goes first: a fresh start stopped during its set-up must not leave
         # it behind, under the new config and stamp, for the next run to resume
-        for name in (
-            "checkpoint.npz",
-            "thermo.csv",
-            "trajectory.gsd",
-            "fields.npz",
-            "summary.json",
-        ):
-            (self.out / name).unlink(missing_ok=True)
+        f = self.folder
+        for path in (f.checkpoint, f.thermo, f.trajectory, f.fields, f.summary):
+            path.unlink(missing_ok=True)
         # stamp before config: a folder with a config always has its stamp
         write_engine_stamp(self.out)
-        dump_config(self.cfg, self.out / "config.toml")
+        dump_config(self.cfg, f.config)
         state = initial_state(self.cfg, self.seed)
         r = self.cfg.run
         self.engine = self._make_engine(
@@ -276,15 +222,15 @@ class Simulation:
             self.engine.set_dt(self.cfg.integrator.dt)
             self.engine.set_body_force(self.cfg.flow.body_force, self.cfg.flow.body_force_y)
         except _core.ModelError as exc:
-            raise _engine_error(exc) from exc
-        self.step_offset = self.engine.step
+            raise SimulationError(str(exc.args[0])) from exc
         # crossings while the random start relaxes are reported apart from the production rate
         # (with capsules the soft start ran on the fluid's engine, counted in soft_crossings)
         engine_count = int(self.engine.thermo()["wall_crossings"])
         self.soft_start_crossings = soft_crossings + engine_count
         self.crossings_offset = -engine_count
         self.engine.enable_fields(*self._fields_grid(), r.fields_every)
-        self._record_thermo()
+        self.driver = Driver(self.engine, step=0, offset=self.engine.step)
+        self.thermo.record(self.engine, 0)
         self._traj = self._open_trajectory("w")
         if self._traj is not None:
             self._traj.append(self.engine.snapshot(), 0)
@@ -293,9 +239,7 @@ class Simulation:
     def _insert_capsules(self) -> None:
         """Places the capsules in the relaxed fluid (``model.insert_capsules``) and rebuilds
         the engine with them, at rest in the fluid (physics.md §6.1)."""
-        snap = self.engine.snapshot()
-        fluid = {k: snap[k] for k in ("x", "y", "vx", "vy", "spin", "id", "kind")}
-        ins = model_builder.insert_capsules(self.cfg, fluid, seed=self.seed)
+        ins = model_builder.insert_capsules(self.cfg, state_of(self.engine), seed=self.seed)
         self.model = model_builder.engine_model(self.cfg, self.seed, ins)
         self.capsules, self.interior = ins.capsules, ins.interior
         r = self.cfg.run
@@ -309,18 +253,15 @@ class Simulation:
 
     def _restore(self, ckpt: Path) -> None:
         with np.load(ckpt) as z:
-            state = {
-                k: z[k] for k in ("x", "y", "vx", "vy", "spin", "fx", "fy", "torque", "id", "kind")
-            }
+            state = {k: z[k] for k in CHECKPOINT_KEYS}
             engine_step = int(z["engine_step"])
-            self.step = int(z["step"])
-            self.step_offset = engine_step - self.step
-            self.thermo_rows = [list(map(float, row)) for row in z["thermo"]]
+            step = int(z["step"])
+            self.thermo.rows = [list(map(float, row)) for row in z["thermo"]]
             self.crossings_offset = int(z["crossings"])
             self.soft_start_crossings = int(z["soft_start_crossings"])
             field_sums = np.ascontiguousarray(z["field_sums"], dtype=np.float64).ravel()
             field_samples = int(z["field_samples"])
-            self.wall_time = float(z["wall_time"])
+            wall_time = float(z["wall_time"])
             if "model_json" in z.files:
                 self.model = json.loads(str(z["model_json"]))
                 bounds = np.concatenate([[0], np.cumsum(z["interior_counts"])]).astype(int)
@@ -333,15 +274,16 @@ class Simulation:
         try:
             self.engine.restore_fields(field_sums, field_samples)
         except _core.StateError as exc:
-            raise _engine_error(exc) from exc
+            raise SimulationError(str(exc.args[0])) from exc
+        self.driver = Driver(self.engine, step=step, offset=engine_step - step, wall_time=wall_time)
         every = self.cfg.run.trajectory_every
         if every:
-            kept = truncate_after(self.out / "trajectory.gsd", self.step)
-            expected = self.step // every + 1
-            if kept < expected and (self.out / "trajectory.gsd").exists():
+            kept = truncate_after(self.folder.trajectory, step)
+            expected = step // every + 1
+            if kept < expected and self.folder.trajectory.exists():
                 self.warnings.append(
                     f"trajectory.gsd was damaged on disk: {kept} of its {expected} frames up to "
-                    f"step {self.step} could be read and were kept; the run continues from its "
+                    f"step {step} could be read and were kept; the run continues from its "
                     "checkpoint"
                 )
         self._traj = self._open_trajectory("a")
@@ -349,7 +291,7 @@ class Simulation:
     def _open_trajectory(self, mode: str) -> TrajectoryWriter | None:
         if not self.cfg.run.trajectory_every:
             return None
-        path = self.out / "trajectory.gsd"
+        path = self.folder.trajectory
         if mode == "a" and not path.exists():
             mode = "w"
         s = self.cfg.system
@@ -363,26 +305,20 @@ class Simulation:
             mode=mode,
         )
 
-    # ----------------------------------------------------------------------------- outputs
-    def _crossings(self) -> int:
-        return self.crossings_offset + int(self.engine.thermo()["wall_crossings"])
+    # ----------------------------------------------------------------------------- state
+    @property
+    def step(self) -> int:
+        """Production steps done."""
+        return self.driver.step
 
-    def _record_thermo(self) -> None:
-        t = self.engine.thermo()
-        p = (t["kinetic_sum"] + t["virial_sum"]) / (2.0 * self.area)
-        self.thermo_rows.append(
-            [
-                self.step,
-                self.step * self.cfg.integrator.dt,
-                t["kin_x"],
-                t["kin_y"],
-                t["kin_rot"],
-                p,
-                t["px"],
-                t["py"],
-                self._crossings(),
-            ]
-        )
+    @property
+    def wall_time(self) -> float:
+        """Seconds spent in the engine over the whole run (resumes included)."""
+        return self.driver.wall_time
+
+    # ----------------------------------------------------------------------------- outputs
+    def _crossings(self, engine: Any = None) -> int:
+        return self.crossings_offset + int((engine or self.engine).thermo()["wall_crossings"])
 
     def _field_sums(self) -> tuple[np.ndarray, int]:
         f = self.engine.fields()
@@ -390,36 +326,23 @@ class Simulation:
         return sums, int(f["samples"])
 
     def _write_tables(self) -> None:
-        self._write_thermo()
+        atomic_write_text(self.folder.thermo, self.thermo.csv())
         sums, samples = self._field_sums()
         s, ch = self.cfg.system, self.cfg.channel
         means = field_means(sums, samples, ch.length, ch.height, s.mass, s.inertia)
-        atomic_savez(self.out / "fields.npz", sums=sums, samples=samples, kinds=self.kinds, **means)
-
-    def _write_thermo(self) -> None:
-        buf = io.StringIO()
-        buf.write(",".join(THERMO_COLUMNS) + "\n")
-        for row in self.thermo_rows:
-            buf.write(
-                ",".join(f"{int(v)}" if k in (0, 8) else repr(float(v)) for k, v in enumerate(row))
-                + "\n"
-            )
-        atomic_write_text(self.out / "thermo.csv", buf.getvalue())
+        atomic_savez(self.folder.fields, sums=sums, samples=samples, kinds=self.kinds, **means)
 
     def _checkpoint(self) -> None:
         snap = self.engine.snapshot()
         sums, samples = self._field_sums()
         self._write_tables()
         atomic_savez(
-            self.out / "checkpoint.npz",
-            **{
-                k: snap[k]
-                for k in ("x", "y", "vx", "vy", "spin", "fx", "fy", "torque", "id", "kind")
-            },
+            self.folder.checkpoint,
+            **{k: snap[k] for k in CHECKPOINT_KEYS},
             engine_step=self.engine.step,
             step=self.step,
             seed=self.seed,
-            thermo=np.array(self.thermo_rows, dtype=np.float64).reshape(-1, len(THERMO_COLUMNS)),
+            thermo=self.thermo.table(),
             crossings=self._crossings(),
             soft_start_crossings=self.soft_start_crossings,
             field_sums=sums,
@@ -470,8 +393,10 @@ class Simulation:
             "membrane_reflection_failures": int(failures),
         }
 
-    def _summary(self, status: str, error: str | None = None) -> dict[str, Any]:
-        rows = np.array(self.thermo_rows, dtype=np.float64).reshape(-1, len(THERMO_COLUMNS))
+    def _summary(
+        self, status: str, error: str | None = None, capsules: dict[str, Any] | None = None
+    ) -> dict[str, Any]:
+        rows = self.thermo.table()
         half = rows[len(rows) // 2 :] if len(rows) else rows
         averages = (
             {c: float(half[:, k].mean()) for k, c in enumerate(THERMO_COLUMNS) if k in (2, 3, 4, 5)}
@@ -498,39 +423,22 @@ class Simulation:
             "wall_crossings": crossings,
             "soft_start_wall_crossings": self.soft_start_crossings,
             "wall_crossings_per_particle_step": rate,
-            **self._capsule_summary(),
+            **(self._capsule_summary() if capsules is None else capsules),
             "warnings": self.warnings,
             "resumed": self.resumed,
             "config": self.cfg.model_dump(by_alias=True),
             "provenance": provenance(),
         }
-        write_json(self.out / "summary.json", summary)
+        write_json(self.folder.summary, summary)
         return summary
 
     # ----------------------------------------------------------------------------- running
-    def _next_stop(self) -> int:
-        r = self.cfg.run
-        stops = [
-            r.steps,
-            (self.step // r.thermo_every + 1) * r.thermo_every,
-            (self.step // r.checkpoint_every + 1) * r.checkpoint_every,
-        ]
-        if r.trajectory_every:
-            stops.append((self.step // r.trajectory_every + 1) * r.trajectory_every)
-        chunk = max(1, CHUNK_PARTICLE_STEPS // max(int(self.engine.n), 1))
-        stops.append(self.step + chunk)
-        return min(stops)
-
-    def _blowup_message(self, exc: Exception) -> str:
-        """The engine's message with the step counted in production steps, as in every file."""
-        text, engine_step, pid = exc.args
-        detail = str(text).split(": ", 1)[-1]
-        step = int(engine_step) - self.step_offset
-        return f"blow-up at step {step}, particle {pid}: {detail} (engine step {engine_step})"
-
     def run(self) -> dict[str, Any]:
-        """Runs to ``run.steps`` production steps (Ctrl-C stops cleanly with a checkpoint) and
-        returns the summary (also written to ``summary.json``)."""
+        """Runs to ``run.steps`` production steps (Ctrl-C or SIGTERM stops cleanly with a
+        checkpoint) and returns the summary (also written to ``summary.json``).
+
+        The outputs are observers of the driver, called in this order at their steps: the
+        thermo row, the trajectory frame, the checkpoint (which writes the rows), the bar."""
         r = self.cfg.run
         bar = ProgressBar(
             self.progress,
@@ -539,36 +447,20 @@ class Simulation:
             "{task.completed:.0f}/{task.total:.0f} steps",
             completed=self.step,
         )
-        status = "complete"
+        self.thermo.end = r.steps
+        observers: list[Any] = [self.thermo]
+        if self._traj is not None:
+            observers.append(Trajectory(self._traj, r.trajectory_every))
+        observers += [Checkpoint(self._checkpoint, r.checkpoint_every), Progress(bar, self.n)]
         try:
-            with _sigint_flag() as interrupted, bar:
-                while self.step < r.steps:
-                    if interrupted.is_set():
-                        status = "interrupted"
-                        break
-                    target = self._next_stop()
-                    t0 = time.perf_counter()
-                    try:
-                        self.engine.run(target - self.step)
-                    except _core.BlowUpError as exc:
-                        self.wall_time += time.perf_counter() - t0
-                        msg = self._blowup_message(exc)
-                        # the thermo rows up to the blow-up are kept (the checkpoint stays
-                        # the last good one): they show how it went
-                        self._write_thermo()
-                        self._summary("failed", msg)
-                        raise SimulationError(
-                            f"{msg}; the last good checkpoint is kept in {self.out}"
-                        ) from exc
-                    self.wall_time += time.perf_counter() - t0
-                    self.step = target
-                    if self.step % r.thermo_every == 0 or self.step == r.steps:
-                        self._record_thermo()
-                    if self._traj is not None and self.step % r.trajectory_every == 0:
-                        self._traj.append(self.engine.snapshot(), self.step)
-                    if self.step % r.checkpoint_every == 0:
-                        self._checkpoint()
-                    bar.update(self.step)
+            with interrupt_flag() as interrupted, bar:
+                status = self.driver.run(r.steps, observers, interrupted)
+        except BlowUp as exc:
+            # the thermo rows up to the blow-up are kept (the checkpoint stays the last good
+            # one): they show how it went
+            atomic_write_text(self.folder.thermo, self.thermo.csv())
+            self._summary("failed", str(exc))
+            raise SimulationError(f"{exc}; the last good checkpoint is kept in {self.out}") from exc
         finally:
             if self._traj is not None:
                 self._traj.close()
@@ -579,11 +471,16 @@ class Simulation:
                 f"wall crossings: {rate:.2e} per particle-step exceeds {CROSSING_RATE_LIMIT:g}"
                 " — the walls leak; check dt, wall.a and the body force"
             )
+        capsules = self._capsule_summary()
         if self.cfg.capsule.membrane == "impermeable":
-            wrong = sum(c["wrong_side"] for c in self._capsule_summary().get("capsules", []))
+            wrong = sum(c["wrong_side"] for c in capsules.get("capsules", []))
             if wrong:
                 self.warnings.append(
                     f"impermeable membrane: {wrong} particles ended on the wrong side"
                 )
         self._checkpoint()
-        return self._summary(status)
+        return self._summary(status, capsules=capsules)
+
+    @property
+    def n(self) -> int:
+        return int(self.engine.n)

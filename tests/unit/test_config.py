@@ -374,8 +374,8 @@ def test_run_identity_counts_the_seed_and_not_the_threads(tmp_path):
     import json
 
     from mechanopore.config import dump_config, run_identity
+    from mechanopore.protocols.transit import run_transit
     from mechanopore.simulation import SimulationError
-    from mechanopore.studies.transit import run_transit
 
     cfg = parse_config({"capsule": {"enabled": True}, "run": {"seed": 1, "threads": 1}})
     assert run_identity(cfg) == run_identity(cfg.with_overrides(threads=2))
@@ -402,8 +402,8 @@ def test_transit_folder_of_another_engine_version_is_refused(tmp_path, monkeypat
 
     from mechanopore import _core
     from mechanopore.config import dump_config
+    from mechanopore.protocols import transit
     from mechanopore.simulation import SimulationError
-    from mechanopore.studies import transit
 
     # the module (mechanopore.io exports its function of the same name)
     provenance = importlib.import_module("mechanopore.io.provenance")

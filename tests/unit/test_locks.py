@@ -1,11 +1,11 @@
-"""The cache lock (studies.transit._locked): exclusive, and it leaves no file behind."""
+"""The cache lock (protocols.transit._locked): exclusive, and it leaves no file behind."""
 
 from __future__ import annotations
 
 import threading
 import time
 
-from mechanopore.studies.transit import _locked
+from mechanopore.protocols.transit import _locked
 
 
 def test_lock_is_exclusive_and_leaves_nothing(tmp_path):

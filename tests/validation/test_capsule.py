@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from mechanopore.config import parse_config
-from mechanopore.studies.transit import quiescent_reference
+from mechanopore.protocols.transit import quiescent_reference
 
 
 def _reference(tmp_path, equilibrate: int, average: int, membrane: str = "permeable") -> dict:

@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from mechanopore.config import parse_config
+from mechanopore.protocols.transit import run_transit
 from mechanopore.studies.paper import study_runs
-from mechanopore.studies.transit import run_transit
 
 
 def _transit(tmp_path, cfg_dict: dict, seed: int = 1) -> tuple[dict, np.ndarray]:

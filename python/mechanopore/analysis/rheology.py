@@ -197,15 +197,13 @@ def wall_shear_stress(
     on one another cancel exactly (antisymmetry, T-01), so the sum is the walls' force. Between
     sliding walls this is the shear stress of the simple shear, measured in the run itself;
     the crossing rule's impulses are left out (below 10⁻⁶ per particle-step)."""
-    import json as _json
-
-    from mechanopore._core import Engine
+    from mechanopore.engine import make_engine
 
     # the random forces have zero mean but an amplitude ~ σ/√dt per pair and step: leaving them
     # out (σ = √(2 kBT γ) → 0 with kBT → 0; the engine takes kBT > 0, so 1e-30, which leaves a
     # random force ~1e-14 of its size) keeps the conservative and dissipative forces, whose mean
     # is the same, with a far smaller frame-to-frame scatter
-    text = _json.dumps(dict(model, kbt=1e-30))
+    quiet = dict(model, kbt=1e-30)
     ly, lx = float(model["ly"]), float(model["lx"])
     tops, bottoms = [], []
     with gsd.hoomd.open(str(path), "r") as t:
@@ -222,18 +220,18 @@ def wall_shear_stress(
             sums = []
             for sel in (y > ly - reach, y < reach):
                 n = int(sel.sum())
-                e = Engine(
-                    text,
-                    np.ascontiguousarray(np.mod(x[sel], lx)),
-                    np.ascontiguousarray(y[sel]),
-                    np.ascontiguousarray(vx[sel]),
-                    np.ascontiguousarray(vy[sel]),
-                    np.ascontiguousarray(spin[sel]),
-                    np.arange(n, dtype=np.uint32),  # dense ids; without noise they key nothing
-                    np.zeros(n, dtype=np.uint8),
-                    step,
-                    1,
-                )
+                part = {
+                    "x": np.ascontiguousarray(np.mod(x[sel], lx)),
+                    "y": np.ascontiguousarray(y[sel]),
+                    "vx": np.ascontiguousarray(vx[sel]),
+                    "vy": np.ascontiguousarray(vy[sel]),
+                    "spin": np.ascontiguousarray(spin[sel]),
+                    "id": np.arange(
+                        n, dtype=np.uint32
+                    ),  # dense ids; without noise they key nothing
+                    "kind": np.zeros(n, dtype=np.uint8),
+                }
+                e = make_engine(quiet, part, step=step)
                 fx, _, _ = e.evaluate_forces()
                 sums.append(float(np.sum(fx)))
             tops.append(sums[0])

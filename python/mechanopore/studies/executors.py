@@ -127,8 +127,14 @@ class RunTask:
     flow_cache: str | None = None
 
 
+#: Modules that moved, by their old name: a sweep file or folder written before the move still
+#: names its runner by the old name.
+MOVED_MODULES = {"mechanopore.studies.transit": "mechanopore.protocols.transit"}
+
+
 def resolve_callable(spec: str) -> Callable[..., Any]:
-    """The function named ``"package.module:attr"`` (or ``"package.module.attr"``).
+    """The function named ``"package.module:attr"`` (or ``"package.module.attr"``); a module
+    of :data:`MOVED_MODULES` is found under its new name.
 
     Raises:
         ValueError: the name is malformed, the module cannot be imported, or the attribute is
@@ -143,6 +149,7 @@ def resolve_callable(spec: str) -> Callable[..., Any]:
         module_name, _, attr = spec.rpartition(".")
     if not module_name or not attr:
         raise ValueError(f"expected 'package.module:function', got {spec!r}")
+    module_name = MOVED_MODULES.get(module_name, module_name)
     try:
         module = importlib.import_module(module_name)
     except ImportError as exc:
@@ -310,6 +317,7 @@ def _lost(task: RunTask, status: str, error: str) -> dict[str, Any]:
 
 class Interrupt:
     """Ctrl-C as two flags: ``stop`` (first press: start nothing new) and ``abort`` (second).
+    SIGTERM (what a cluster scheduler sends) counts as a press.
 
     :meth:`installed` puts the handler in place for the duration of a sweep when called from
     the main thread (elsewhere the flags can only be set by :meth:`request`); a third press
@@ -339,10 +347,12 @@ class Interrupt:
             self.request()
 
         old = signal.signal(signal.SIGINT, handler)
+        old_term = signal.signal(signal.SIGTERM, handler)  # a cluster scheduler's stop
         try:
             yield self
         finally:
             signal.signal(signal.SIGINT, old)
+            signal.signal(signal.SIGTERM, old_term)
 
 
 #: ``on_result(task, outcome)``: called in the coordinator's thread as each run finishes.
@@ -394,6 +404,12 @@ def _init_local_worker(threads: int) -> None:
             setpgrp()
     # Idle workers ignore SIGINT; execute_run re-enables it around the run.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # Linux: a worker dies with its coordinator (the parent-death signal), so that none
+    # outlives a sweep or study that was killed outright.
+    with contextlib.suppress(OSError, AttributeError):
+        import ctypes
+
+        ctypes.CDLL(None).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
 
 
 class LocalExecutor(Executor):
@@ -415,6 +431,18 @@ class LocalExecutor(Executor):
 
     def describe(self) -> str:
         return f"local: {self.jobs} worker process{'es' if self.jobs > 1 else ''}"
+
+    def close(self) -> None:
+        """Also stops the helper process that ``spawn`` pools start (multiprocessing's resource
+        tracker) and waits for it, so that nothing of the run is left once it returns (where
+        the container's init reaps no orphans, an orphaned tracker stays a zombie). It is
+        started again if another pool needs it."""
+        from multiprocessing import resource_tracker
+
+        stop = getattr(resource_tracker._resource_tracker, "_stop", None)
+        if stop is not None:
+            with contextlib.suppress(Exception):
+                stop()
 
     def _pool(self, n_tasks: int) -> ProcessPoolExecutor:
         import multiprocessing

@@ -6,7 +6,8 @@ Series:
   shapes) and 0.06 (Fig. 6, the constant-speed check);
 - **constriction**: W = 8, 12, 16 rc, each with several seeds (Figs. 7–14).
 
-Every run is an independent process (one engine thread each, ``jobs`` at a time), resumable:
+Every run is a task of the sweeps' executor (one engine thread each, ``jobs`` local processes
+at a time, or a Dask cluster), resumable:
 a finished run is not redone and an interrupted one resumes from its checkpoint. The developed
 flows and quiescent references are shared through ``STUDY/cache`` (file locks keep parallel runs
 from developing the same flow twice).
@@ -21,11 +22,7 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import signal
-import threading
 import time
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -34,6 +31,7 @@ from mechanopore.config import parse_config
 from mechanopore.io.atomic import write_json
 from mechanopore.io.progress import ProgressBar
 from mechanopore.io.provenance import engine_mismatch, provenance
+from mechanopore.studies.executors import Executor, Interrupt, LocalExecutor, RunTask
 
 PAPER_WIDTHS = (8.0, 12.0, 16.0)
 PAPER_STRAIGHT = (0.04, 0.08, 0.2, 0.5)
@@ -157,44 +155,28 @@ def study_runs(
     return runs
 
 
-def _idle_worker() -> None:
-    """Pool initializer: an idle worker ignores SIGINT and SIGTERM (the study decides what
-    stops; a terminal's Ctrl-C reaches every process of the group), and dies with the study
-    (Linux: the parent-death signal), so that no worker outlives a study that was killed."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+#: The runner of every study run (the sweeps' default too).
+RUNNER = "mechanopore.protocols.transit:run_transit"
+#: What the executor reports of a finished run: the scalars of its summary.
+METRICS = "mechanopore.studies.paper:summary_scalars"
+
+
+def summary_scalars(folder: str | Path) -> dict[str, Any]:
+    """The scalar values of a run folder's ``summary.json`` (frames, transit steps, area drift,
+    wall time, …): what the executor sends back of each study run."""
+    summary = json.loads((Path(folder) / "summary.json").read_text())
+    return {k: v for k, v in summary.items() if isinstance(v, int | float | bool)}
+
+
+def _folder_status(folder: Path) -> str | None:
+    """The status a run folder's summary gives (None: no summary of this engine's version)."""
+    summ = folder / "summary.json"
+    if not summ.exists() or engine_mismatch(folder) is not None:
+        return None
     try:
-        import ctypes
-
-        ctypes.CDLL(None).prctl(1, int(signal.SIGKILL))  # PR_SET_PDEATHSIG
-    except (OSError, AttributeError):
-        pass
-
-
-def _interrupt_once(signum: int, frame: Any) -> None:  # noqa: ARG001
-    """A running transit's first SIGINT or SIGTERM interrupts it; later ones are ignored, so
-    that they cannot break the checkpoint it then saves."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
-    raise KeyboardInterrupt
-
-
-def _worker(cfg_dict: dict[str, Any], folder: str, seed: int, cache: str) -> dict[str, Any]:
-    """One transit in a worker process; while it runs, SIGINT and SIGTERM interrupt it (the
-    transit saves its checkpoint and the interrupt goes back to the study as the result)."""
-    os.environ.setdefault("RAYON_NUM_THREADS", "1")
-    from mechanopore.studies.transit import run_transit
-
-    signal.signal(signal.SIGINT, _interrupt_once)
-    signal.signal(signal.SIGTERM, _interrupt_once)
-    try:
-        cfg = parse_config(cfg_dict)
-        s = run_transit(cfg, folder, seed=seed, progress=False, flow_cache=cache)
-        return {"status": s.get("status", "complete"), "error": None}
-    except Exception as exc:  # recorded, the other runs go on
-        return {"status": "failed", "error": f"{type(exc).__name__}: {exc}"}
-    finally:
-        _idle_worker()
+        return json.loads(summ.read_text()).get("status")
+    except ValueError:
+        return None
 
 
 def run_study(
@@ -208,9 +190,15 @@ def run_study(
     console: Any = None,
     membrane: str = "permeable",
     bending: float = 0.0,
+    executor: Executor | None = None,
 ) -> dict[str, Any]:
     """Runs the study into ``out_dir`` (resumable) and builds its report. A folder holds one
-    model's study (membrane and bending constant): another is refused (StudyError)."""
+    model's study (membrane and bending constant): another is refused (StudyError).
+
+    The runs go through the sweeps' executor (:mod:`mechanopore.studies.executors`): ``jobs``
+    local worker processes by default, or the ``executor`` given (a Dask cluster). Ctrl-C or
+    SIGTERM stops it: no queued run starts, the running ones checkpoint and stop, and
+    ``study.json`` agrees with the run folders; the result then has ``interrupted`` set."""
     out = Path(out_dir)
     index = out / "study.json"
     if index.exists():
@@ -226,15 +214,13 @@ def run_study(
     seeds = seeds if seeds is not None else (1 if quick else 3)
     runs = study_runs(quick=quick, seeds=seeds, membrane=membrane, bending=bending)
     t0 = time.perf_counter()
-    status: dict[str, dict[str, Any]] = {}
-    for r in runs:
-        summ = out / "runs" / r.name / "summary.json"
-        # a run of another engine version is not done: its transit refuses the folder, and the
-        # study reports that run as failed with the reason
-        if summ.exists() and engine_mismatch(summ.parent) is None:
-            s = json.loads(summ.read_text())
-            if s.get("status") == "complete":
-                status[r.name] = {"status": "complete", "error": None}
+    # a run of another engine version is not done: its transit refuses the folder, and the
+    # study reports that run as failed with the reason
+    status: dict[str, dict[str, Any]] = {
+        r.name: {"status": "complete", "error": None}
+        for r in runs
+        if _folder_status(out / "runs" / r.name) == "complete"
+    }
 
     def write_index() -> None:
         write_json(
@@ -245,6 +231,7 @@ def run_study(
                 "bending_constant": bending,
                 "seeds": seeds,
                 "jobs": jobs,
+                "executor": ex.describe(),
                 "wall_time_s": time.perf_counter() - t0,
                 "runs": [
                     {
@@ -261,61 +248,49 @@ def run_study(
             },
         )
 
-    write_index()
-    todo = [r for r in runs if r.name not in status]
-    bar = _StudyProgress(progress and bool(todo), out, [r.name for r in runs], status)
-    pool = ProcessPoolExecutor(max_workers=max(1, jobs), initializer=_idle_worker)
-    pending: dict[Future, StudyRun] = {}
-    interrupted = False
-    try:
-        with bar, _sigterm_as_interrupt():
-            for r in todo:
-                fut = pool.submit(
-                    _worker, r.config, str(out / "runs" / r.name), r.seed, str(out / "cache")
-                )
-                pending[fut] = r
-            while pending:
-                done, _ = wait(list(pending), timeout=1.0, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    try:
-                        status[pending[fut].name] = fut.result()
-                    except Exception as exc:  # a worker process died (BrokenProcessPool, …)
-                        status[pending[fut].name] = {
-                            "status": "failed",
-                            "error": f"{type(exc).__name__}: {exc}",
-                        }
-                    del pending[fut]
-                    write_index()
-                bar.refresh()
-    except KeyboardInterrupt:
-        interrupted = True
-        # a second Ctrl-C or SIGTERM must not break the stop itself
-        old = (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM))
-        if threading.current_thread() is threading.main_thread():
-            signal.signal(signal.SIGINT, signal.SIG_IGN)
-            signal.signal(signal.SIGTERM, signal.SIG_IGN)
-        try:
-            _stop(pool, pending, status)
-            pool.shutdown(wait=True, cancel_futures=True)
-        finally:
-            if threading.current_thread() is threading.main_thread():
-                signal.signal(signal.SIGINT, old[0])
-                signal.signal(signal.SIGTERM, old[1])
-    finally:
-        pool.shutdown(wait=True, cancel_futures=True)
-        if interrupted:
-            # the folders are the truth: a run whose summary says it finished is recorded so,
-            # whatever the interrupt did to its future
-            for r in runs:
-                summ = out / "runs" / r.name / "summary.json"
-                if summ.exists() and engine_mismatch(summ.parent) is None:
-                    try:
-                        st = json.loads(summ.read_text()).get("status")
-                    except ValueError:
-                        continue
-                    if st in ("complete", "incomplete", "failed"):
-                        status.setdefault(r.name, {"status": st, "error": None})
+    def on_result(task: RunTask, outcome: dict[str, Any]) -> None:
+        # the folder is the truth: an incomplete transit is "incomplete", not "failed"
+        found = _folder_status(Path(task.folder))
+        st = found if found in ("complete", "incomplete") else outcome["status"]
+        status[task.run_id] = {"status": st, "error": outcome.get("error") or None}
         write_index()
+        bar.refresh(force=True)
+
+    tasks = [
+        RunTask(
+            run_id=r.name,
+            folder=str((out / "runs" / r.name).resolve()),
+            seed=r.seed,
+            config=r.config,
+            runner=RUNNER,
+            loader=None,
+            metrics=METRICS,
+            threads=1,
+            flow_cache=str((out / "cache").resolve()),
+        )
+        for r in runs
+        if r.name not in status
+    ]
+    ex = executor if executor is not None else LocalExecutor(max(1, jobs), threads=1)
+    write_index()
+    bar = _StudyProgress(progress and bool(tasks), out, [r.name for r in runs], status)
+    interrupt = Interrupt()
+    try:
+        with interrupt.installed(), bar:
+            ex.execute(
+                tasks, on_result=on_result, on_running=lambda n: bar.refresh(), interrupt=interrupt
+            )
+    finally:
+        if executor is None:
+            ex.close()
+        if interrupt.stop.is_set():
+            # a run whose summary says it finished is recorded so, whatever the stop did
+            for r in runs:
+                st = _folder_status(out / "runs" / r.name)
+                if st in ("complete", "incomplete", "failed") and r.name not in status:
+                    status[r.name] = {"status": st, "error": None}
+        write_index()
+    interrupted = interrupt.stop.is_set()
     result = {
         "study_dir": str(out),
         "wall_time_s": time.perf_counter() - t0,
@@ -334,55 +309,6 @@ def run_study(
     return result
 
 
-class _sigterm_as_interrupt:
-    """SIGTERM (what a cluster scheduler sends) handled like Ctrl-C, in the main thread."""
-
-    def __enter__(self) -> None:
-        self.old = None
-        try:
-            self.old = signal.signal(signal.SIGTERM, _raise_interrupt)
-        except ValueError:  # not the main thread
-            pass
-
-    def __exit__(self, *exc: Any) -> None:
-        if self.old is not None:
-            signal.signal(signal.SIGTERM, self.old)
-
-
-def _raise_interrupt(signum: int, frame: Any) -> None:  # noqa: ARG001
-    raise KeyboardInterrupt
-
-
-def _stop(pool: ProcessPoolExecutor, pending: dict[Future, StudyRun], status: dict) -> None:
-    """After an interrupt: no queued run starts; the running ones are sent SIGINT (a terminal's
-    Ctrl-C reaches them already; a SIGTERM to the study alone does not) so that each saves its
-    checkpoint and stops; their results are kept. Waits at most ``STOP_GRACE_S`` seconds,
-    repeating the signal for a run that had already been handed to a worker."""
-    for fut in pending:
-        fut.cancel()
-    deadline = time.monotonic() + STOP_GRACE_S
-    while time.monotonic() < deadline:
-        running = [f for f in pending if not f.done()]
-        if not running:
-            break
-        for proc in list(getattr(pool, "_processes", {}).values()):
-            try:
-                os.kill(proc.pid, signal.SIGINT)
-            except OSError:
-                pass
-        wait(running, timeout=5.0)
-    for fut, r in pending.items():
-        if fut.done() and not fut.cancelled() and fut.exception() is None:
-            status[r.name] = fut.result()
-    for proc in list(getattr(pool, "_processes", {}).values()):
-        if proc.is_alive():  # past the grace: its writes are atomic, the last checkpoint holds
-            proc.kill()
-
-
-#: Seconds an interrupted study waits for its running transits to checkpoint and stop.
-STOP_GRACE_S = 60.0
-
-
 class _StudyProgress(ProgressBar):
     """One progress display across all runs: each run's fraction from its progress.json."""
 
@@ -399,12 +325,17 @@ class _StudyProgress(ProgressBar):
         self.out, self.names, self.status = out, names, status
 
     def __exit__(self, *exc: Any) -> bool:
-        self.refresh()
+        self.refresh(force=True)
         return super().__exit__(*exc)
 
-    def refresh(self) -> None:
+    def refresh(self, force: bool = False) -> None:
+        """Sums the runs' fractions (at most twice a second unless ``force``)."""
         if not self.enabled:
             return
+        now = time.monotonic()
+        if not force and now - getattr(self, "_last", 0.0) < 0.5:
+            return
+        self._last = now
         total = 0.0
         for n in self.names:
             if self.status.get(n, {}).get("status") in ("complete", "failed", "incomplete"):

@@ -2,7 +2,7 @@
 
 A sweep file names a base run configuration, the fields to vary and the seeds; every
 (point, seed) pair is one run of the runner (by default
-:func:`mechanopore.studies.transit.run_transit`), followed by the metrics of that run (by
+:func:`mechanopore.protocols.transit.run_transit`), followed by the metrics of that run (by
 default :func:`mechanopore.analysis.transit.transit_metrics` of
 :func:`mechanopore.analysis.transit.load_run`). physics.md §6.1 asks for at least three seeds per
 configuration; :mod:`mechanopore.report.sweep` turns the rows into means with 95 %
@@ -17,7 +17,7 @@ A sweep file::
     max_strain = 0.25                # design limit used by the report (same units as the column)
     # objective = "integrated_pore_density"   # maximised by the report's design choice
     # strain_metric = "peak_max_strain"       # limited by max_strain
-    # runner  = "mechanopore.studies.transit:run_transit"
+    # runner  = "mechanopore.protocols.transit:run_transit"
     # loader  = "mechanopore.analysis.transit:load_run"   ("" = pass the run folder)
     # metrics = "mechanopore.analysis.transit:transit_metrics"
 
@@ -97,7 +97,7 @@ __all__ = [
     "suggest_path",
 ]
 
-DEFAULT_RUNNER = "mechanopore.studies.transit:run_transit"
+DEFAULT_RUNNER = "mechanopore.protocols.transit:run_transit"
 DEFAULT_LOADER = "mechanopore.analysis.transit:load_run"
 DEFAULT_METRICS = "mechanopore.analysis.transit:transit_metrics"
 

@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-from mechanopore import _core, geometry
+from mechanopore import geometry
 from mechanopore.analysis.fields import field_means
 from mechanopore.config import (
     RunConfig,
@@ -47,7 +47,18 @@ from mechanopore.config import (
     parse_config,
     run_identity,
 )
+from mechanopore.engine import (
+    CHECKPOINT_KEYS,
+    Driver,
+    SimulationError,
+    interrupt_flag,
+    make_engine,
+    run_steps,
+    soft_start,
+    state_of,
+)
 from mechanopore.io.atomic import atomic_savez, write_json
+from mechanopore.io.layout import RunFolder
 from mechanopore.io.progress import ProgressBar
 from mechanopore.io.provenance import (
     engine_mismatch,
@@ -63,7 +74,17 @@ from mechanopore.model import (
     polygon_area,
 )
 from mechanopore.model import ring as ring_points
-from mechanopore.simulation import SimulationError, initial_state
+from mechanopore.observers import CAPSULE_SERIES, CapsuleSamples, CapsuleTracker, Checkpoint
+from mechanopore.simulation import initial_state
+
+__all__ = [
+    "CapsuleTracker",
+    "developed_flow",
+    "polygon_centroid",
+    "quiescent_reference",
+    "regions",
+    "run_transit",
+]
 
 
 # ------------------------------------------------------------------------------- helpers
@@ -98,69 +119,9 @@ def _locked(path: Path):
         fh.close()
 
 
-def _engine(
-    model: dict[str, Any],
-    state: dict[str, np.ndarray],
-    step: int,
-    threads: int,
-    forces: bool = False,
-) -> Any:
-    kw = {}
-    if forces:
-        kw = {"fx": state["fx"], "fy": state["fy"], "torque": state["torque"]}
-    try:
-        return _core.Engine(
-            json.dumps(model),
-            state["x"],
-            state["y"],
-            state["vx"],
-            state["vy"],
-            state["spin"],
-            state["id"].astype(np.uint32),
-            state["kind"].astype(np.uint8),
-            step=step,
-            threads=threads,
-            **kw,
-        )
-    except (_core.ModelError, _core.StateError) as exc:
-        raise SimulationError(str(exc.args[0])) from exc
-
-
-def _run(engine: Any, n: int, what: str) -> None:
-    try:
-        engine.run(int(n))
-    except _core.BlowUpError as exc:
-        raise SimulationError(f"{what}: {exc.args[0]}") from exc
-
-
 def _soft_start(engine: Any, cfg: RunConfig) -> None:
     r = cfg.run
-    if r.soft_start_steps:
-        engine.set_dt(cfg.integrator.dt * r.soft_start_dt_factor)
-        _run(engine, r.soft_start_steps, "soft start")
-    engine.set_dt(cfg.integrator.dt)
-
-
-class CapsuleTracker:
-    """Follows one capsule's beads with x unwrapped continuously across the periodic seam."""
-
-    def __init__(self, centre_id: int, bead_ids: list[int], lx: float):
-        self.ids = np.array(bead_ids + [centre_id], dtype=np.uint32)
-        self.lx = lx
-        self.shift = 0.0
-        self.last_cx: float | None = None
-
-    def sample(self, engine: Any) -> tuple[np.ndarray, np.ndarray]:
-        x, y, _, _ = engine.particles_by_id(self.ids)
-        cx = x[-1]
-        if self.last_cx is not None:
-            jump = cx + self.shift - self.last_cx
-            self.shift -= self.lx * np.round(jump / self.lx)
-        cxu = cx + self.shift
-        self.last_cx = cxu
-        bx = x[:-1] + self.shift
-        bx -= self.lx * np.round((bx - cxu) / self.lx)
-        return np.stack([bx, y[:-1]], axis=1), np.array([cxu, y[-1]])
+    soft_start(engine, cfg.integrator.dt, r.soft_start_dt_factor, r.soft_start_steps)
 
 
 def polygon_centroid(p: np.ndarray) -> np.ndarray:
@@ -233,22 +194,22 @@ def quiescent_reference(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[s
         # physics.md §6.1: fill and soft-start the fluid first, then place the capsule in the
         # relaxed fluid (placing it before the soft start lets the explosive relaxation of the
         # random start expel interior fluid through the membrane: -1 % area instead of +2 %)
-        fluid = _engine(
-            qcfg.engine_model(p.develop_seed), initial_state(qcfg, p.develop_seed), 0, threads
+        fluid = make_engine(
+            qcfg.engine_model(p.develop_seed), initial_state(qcfg, p.develop_seed), threads=threads
         )
         _soft_start(fluid, qcfg)
-        snap = fluid.snapshot()
-        st = {k: snap[k] for k in ("x", "y", "vx", "vy", "spin", "id", "kind")}
-        ins = insert_capsules(qcfg, st, seed=p.develop_seed, velocity_field=False)
+        ins = insert_capsules(qcfg, state_of(fluid), seed=p.develop_seed, velocity_field=False)
         caps = ins.capsules
-        e = _engine(engine_model(qcfg, p.develop_seed, ins), ins.state, fluid.step, threads)
-        _run(e, p.quiescent_equilibrate, "quiescent equilibration")
+        e = make_engine(
+            engine_model(qcfg, p.develop_seed, ins), ins.state, step=fluid.step, threads=threads
+        )
+        run_steps(e, p.quiescent_equilibrate, "quiescent equilibration")
         track = CapsuleTracker(caps[0][0], caps[0][1], box)
         lengths, areas, inside, wrong, iso, radial = [], [], [], [], [], []
         done = 0
         while done < p.quiescent_average:
             n = min(p.sample_every, p.quiescent_average - done)
-            _run(e, n, "quiescent average")
+            run_steps(e, n, "quiescent average")
             done += n
             beads, centre = track.sample(e)
             bonds = np.linalg.norm(np.roll(beads, -1, axis=0) - beads, axis=1)
@@ -318,7 +279,7 @@ def developed_flow(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[str, A
         st = initial_state(cfg, p.develop_seed)
         model = cfg.engine_model(p.develop_seed)
         model["body_force"] = [0.0, 0.0]
-        e = _engine(model, st, 0, threads)
+        e = make_engine(model, st, threads=threads)
         _soft_start(e, cfg)
         e.set_body_force(cfg.flow.body_force, cfg.flow.body_force_y)
         nx = max(1, round(cfg.channel.length / cfg.run.field_bin))
@@ -330,7 +291,7 @@ def developed_flow(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[str, A
             e.reset_fields()
             acc = 0.0
             for _ in range(samples):
-                _run(e, p.develop_window // samples, "flow development")
+                run_steps(e, p.develop_window // samples, "flow development")
                 t = e.thermo()
                 acc += t["px"] / (cfg.system.mass * t["n"])
             flux.append(acc / samples)
@@ -343,12 +304,8 @@ def developed_flow(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[str, A
         sums = np.asarray(f["sums"]).reshape(f["n_kinds"], 7, f["nx"], f["ny"])
         s, ch = cfg.system, cfg.channel
         means = field_means(sums, int(f["samples"]), ch.length, ch.height, s.mass, s.inertia)
-        snap = e.snapshot()
         out = {
-            **{
-                k: snap[k]
-                for k in ("x", "y", "vx", "vy", "spin", "fx", "fy", "torque", "id", "kind")
-            },
+            **state_of(e, CHECKPOINT_KEYS),
             "engine_step": e.step,
             "flux_history": np.array(flux),
             "steady": steady,
@@ -373,10 +330,12 @@ def run_transit(
     """Runs (or resumes, or returns the finished) transit of one capsule into ``out_dir``.
 
     Returns the summary (also ``summary.json``). ``flow_cache`` holds the shared quiescent
-    references and developed flows (default: ``out_dir/cache``).
+    references and developed flows (default: ``out_dir/cache``). Ctrl-C or SIGTERM stops it
+    between two chunks with a checkpoint, then raises ``KeyboardInterrupt``; run again, it
+    resumes bitwise.
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    folder = RunFolder(Path(out_dir))
+    folder.root.mkdir(parents=True, exist_ok=True)
     if not cfg.capsule.enabled:
         cfg = parse_config(
             dict(
@@ -384,33 +343,60 @@ def run_transit(
             )
         )
     cfg = cfg.with_overrides(seed=seed)
-    cache = Path(flow_cache) if flow_cache is not None else out / "cache"
-    summary_path = out / "summary.json"
-    if (out / "config.toml").exists():
-        saved = load_config(out / "config.toml")
-        if run_identity(saved) != run_identity(cfg):  # another field or another seed
-            raise SimulationError(
-                f"{out} holds a transit of another configuration; use a new folder"
-            )
-        mismatch = engine_mismatch(out)
-        if mismatch:  # its checkpoint and results are another engine's trajectory
-            raise SimulationError(
-                f"{out} holds a transit of {mismatch}, which would not reproduce it (its "
-                "results would mix two engines); use a new folder"
-            )
-        if summary_path.exists():
-            summary = json.loads(summary_path.read_text())
-            if summary.get("status") == "complete":
-                return summary
-    write_engine_stamp(out)  # before the config: a folder with a config has its stamp
-    dump_config(cfg, out / "config.toml")
-    threads = cfg.run.threads
+    cache = Path(flow_cache) if flow_cache is not None else folder.root / "cache"
+    finished = _finished_summary(cfg, folder)
+    if finished is not None:
+        return finished
+    write_engine_stamp(folder.root)  # before the config: a folder with a config has its stamp
+    dump_config(cfg, folder.config)
     t_start = time.perf_counter()
+    q, flow, warnings = _references(cfg, folder, cache)
+    transit = _Transit(cfg, folder, flow, seed)
+    try:
+        status = transit.run(progress, warnings)
+    except SimulationError as exc:
+        write_json(
+            folder.summary,
+            {"status": "failed", "error": str(exc), "seed": seed, "provenance": provenance()},
+        )
+        raise
+    return transit.finish(status, q, flow, warnings, time.perf_counter() - t_start)
+
+
+def _finished_summary(cfg: RunConfig, folder: RunFolder) -> dict[str, Any] | None:
+    """The summary of a complete transit of this configuration in ``folder`` (None when it
+    holds none yet); a folder of another configuration or engine is refused."""
+    if not folder.config.exists():
+        return None
+    saved = load_config(folder.config)
+    if run_identity(saved) != run_identity(cfg):  # another field or another seed
+        raise SimulationError(
+            f"{folder.root} holds a transit of another configuration; use a new folder"
+        )
+    mismatch = engine_mismatch(folder.root)
+    if mismatch:  # its checkpoint and results are another engine's trajectory
+        raise SimulationError(
+            f"{folder.root} holds a transit of {mismatch}, which would not reproduce it (its "
+            "results would mix two engines); use a new folder"
+        )
+    if folder.summary.exists():
+        summary = json.loads(folder.summary.read_text())
+        if summary.get("status") == "complete":
+            return summary
+    return None
+
+
+def _references(
+    cfg: RunConfig, folder: RunFolder, cache: Path
+) -> tuple[dict[str, Any], dict[str, Any], list[str]]:
+    """The quiescent reference and the developed flow (from the cache or made now), copied
+    into the folder, with the model's warnings."""
+    threads = cfg.run.threads
     q = quiescent_reference(cfg, cache, threads)
-    atomic_savez(out / "quiescent.npz", **q)
+    atomic_savez(folder.quiescent, **q)
     flow = developed_flow(cfg, cache, threads)
     atomic_savez(
-        out / "flow_fields.npz",
+        folder.flow_fields,
         **{
             k: flow[f"field_{k}"]
             for k in ("x", "y", "density", "vx", "vy", "temp_x", "temp_y", "spin", "temp_spin")
@@ -424,212 +410,196 @@ def run_transit(
             "flow development did not reach the steadiness criterion "
             f"({len(flow['flux_history'])} windows)"
         )
-    ckpt = out / "transit_checkpoint.npz"
-    lx = cfg.channel.length
-    fluid_state = {k: flow[k] for k in ("x", "y", "vx", "vy", "spin", "id", "kind")}
-    ins = insert_capsules(cfg, fluid_state, seed=seed, velocity_field=True)
-    state, caps = ins.state, ins.capsules
-    model = engine_model(cfg, seed, ins)
-    centre_ids = [c for c, _ in caps]
-    records: dict[str, list[Any]] = {
-        "time": [],
-        "step": [],
-        "beads": [],
-        "centre": [],
-        "n_inside": [],
-        "n_wrong_side": [],
-    }
-    wall_time = 0.0
-    # reflections off the membrane before the last resume (the engine counts from its build)
-    bounce_offset = np.zeros(3, dtype=np.int64)
-    if ckpt.exists():
-        with np.load(ckpt) as z:
-            st = {
-                k: z[k] for k in ("x", "y", "vx", "vy", "spin", "fx", "fy", "torque", "id", "kind")
-            }
-            start_step = int(z["engine_step"])
-            for k in records:
-                records[k] = list(z[k])
-            shift, last = float(z["shift"]), float(z["last_cx"])
-            t0_step = int(z["t0_step"])
-            wall_time = float(z["wall_time"])
-            bounce_offset = np.asarray(z["membrane_bounces"], dtype=np.int64)
-        e = _engine(model, st, start_step, threads, forces=True)
-        track = CapsuleTracker(caps[0][0], caps[0][1], lx)
-        track.shift, track.last_cx = shift, last
-    else:
-        e = _engine(model, state, int(flow["engine_step"]), threads)
-        t0_step = e.step
-        track = CapsuleTracker(caps[0][0], caps[0][1], lx)
-    p = cfg.protocol
-    x_start = float(cfg.capsule.centres[0][0])
-    bar = ProgressBar(
-        progress,
-        p.target_x - x_start,
-        "[bold]transit[/] centroid",
-        "{task.completed:.1f}/{task.total:.1f} rc",
-    )
-    status = "complete"
-    last_ckpt = time.perf_counter()
+    return q, flow, warnings
 
-    def save_checkpoint() -> None:
-        snap = e.snapshot()
+
+class _Transit:
+    """The capsule inserted into the developed flow (or restored from the folder's checkpoint),
+    its engine's driver and the capsule sampler."""
+
+    def __init__(self, cfg: RunConfig, folder: RunFolder, flow: dict[str, Any], seed: int):
+        self.cfg, self.folder, self.seed = cfg, folder, seed
+        p = cfg.protocol
+        fluid = {k: flow[k] for k in ("x", "y", "vx", "vy", "spin", "id", "kind")}
+        self.ins = ins = insert_capsules(cfg, fluid, seed=seed, velocity_field=True)
+        model = engine_model(cfg, seed, ins)
+        centre, beads = ins.capsules[0]
+        tracker = CapsuleTracker(centre, beads, cfg.channel.length)
+        records = None
+        # reflections off the membrane before the last resume (the engine counts from its build)
+        self.bounce_offset = np.zeros(3, dtype=np.int64)
+        wall_time = 0.0
+        if folder.transit_checkpoint.exists():
+            with np.load(folder.transit_checkpoint) as z:
+                st = {k: z[k] for k in CHECKPOINT_KEYS}
+                start_step = int(z["engine_step"])
+                records = {k: list(z[k]) for k in CAPSULE_SERIES}
+                tracker.shift, tracker.last_cx = float(z["shift"]), float(z["last_cx"])
+                t0_step = int(z["t0_step"])
+                wall_time = float(z["wall_time"])
+                self.bounce_offset = np.asarray(z["membrane_bounces"], dtype=np.int64)
+            e = make_engine(model, st, step=start_step, threads=cfg.run.threads, forces=True)
+        else:
+            e = make_engine(
+                model, ins.state, step=int(flow["engine_step"]), threads=cfg.run.threads
+            )
+            t0_step = e.step
+        self.driver = Driver(e, step=e.step - t0_step, offset=t0_step, wall_time=wall_time)
+        centre_ids = [c for c, _ in ins.capsules]
+        self.samples = CapsuleSamples(
+            tracker,
+            p.sample_every,
+            cfg.integrator.dt,
+            counts=lambda eng: interior_counts(eng, ins.interior, centre_ids),
+            count_every=max(1, 200 // p.sample_every),
+            until=self._reached,
+            records=records,
+        )
+        self.x_start = float(cfg.capsule.centres[0][0])
+        self.status = "complete"
+        self.warnings: list[str] = []
+        self.bar: ProgressBar | None = None
+
+    def _reached(self, samples: CapsuleSamples) -> bool:
+        """True when the centroid reached the target, or the transit ran out of steps."""
+        p = self.cfg.protocol
+        cx = polygon_centroid(samples.last_beads)[0]
+        if self.bar is not None:
+            self.bar.update(cx - self.x_start)
+        _write_progress(self.folder.root, (cx - self.x_start) / (p.target_x - self.x_start))
+        if cx >= p.target_x:
+            return True
+        if self.driver.step >= p.max_transit_steps:
+            self.status = "incomplete"
+            self.warnings.append(
+                f"the capsule did not reach x = {p.target_x} within "
+                f"{p.max_transit_steps} steps (centroid at {cx:.1f})"
+            )
+            return True
+        return False
+
+    def run(self, progress: bool, warnings: list[str]) -> str:
+        """Samples and runs until the capsule reaches ``protocol.target_x`` (or the step
+        limit); returns "complete" or "incomplete". Interrupted, it saves the checkpoint and
+        raises ``KeyboardInterrupt``."""
+        p = self.cfg.protocol
+        self.bar = ProgressBar(
+            progress,
+            p.target_x - self.x_start,
+            "[bold]transit[/] centroid",
+            "{task.completed:.1f}/{task.total:.1f} rc",
+        )
+        observers = [
+            self.samples,
+            Checkpoint(
+                self.save, self.cfg.run.checkpoint_every, wall_seconds=120, poll=p.sample_every
+            ),
+        ]
+        with interrupt_flag(second="ignore") as interrupted, self.bar:
+            if not self.samples.records["step"]:
+                self.samples.sample(self.driver)
+            done = self._reached(self.samples)
+            if not done and self.driver.run(None, observers, interrupted) == "interrupted":
+                self.save()
+                raise KeyboardInterrupt
+        warnings.extend(self.warnings)
+        return self.status
+
+    def bounces(self) -> np.ndarray:
+        return np.add(self.bounce_offset, self.driver.engine.membrane_bounces())
+
+    def save(self) -> None:
+        """The transit checkpoint: engine state, sampler series and unwrapping, timings."""
+        d, t = self.driver, self.samples.tracker
         atomic_savez(
-            ckpt,
-            **{
-                k: snap[k]
-                for k in ("x", "y", "vx", "vy", "spin", "fx", "fy", "torque", "id", "kind")
-            },
-            engine_step=e.step,
-            shift=track.shift,
-            last_cx=track.last_cx,
-            t0_step=t0_step,
-            wall_time=wall_time,
-            membrane_bounces=np.add(bounce_offset, e.membrane_bounces()),
-            **{k: np.array(v) for k, v in records.items()},
+            self.folder.transit_checkpoint,
+            **state_of(d.engine, CHECKPOINT_KEYS),
+            engine_step=d.engine.step,
+            shift=t.shift,
+            last_cx=t.last_cx,
+            t0_step=d.offset,
+            wall_time=d.wall_time,
+            membrane_bounces=self.bounces(),
+            **{k: np.array(v) for k, v in self.samples.records.items()},
         )
 
-    try:
-        with bar:
-            if not records["step"]:
-                beads, centre = track.sample(e)
-                _record(records, e, t0_step, cfg, beads, centre, ins.interior, centre_ids)
-            while True:
-                cx = polygon_centroid(np.asarray(records["beads"][-1]))[0]
-                bar.update(cx - x_start)
-                _write_progress(out, (cx - x_start) / (p.target_x - x_start))
-                if cx >= p.target_x:
-                    break
-                if e.step - t0_step >= p.max_transit_steps:
-                    status = "incomplete"
-                    warnings.append(
-                        f"the capsule did not reach x = {p.target_x} within "
-                        f"{p.max_transit_steps} steps (centroid at {cx:.1f})"
-                    )
-                    break
-                t0 = time.perf_counter()
-                _run(e, p.sample_every, "transit")
-                wall_time += time.perf_counter() - t0
-                beads, centre = track.sample(e)
-                _record(records, e, t0_step, cfg, beads, centre, ins.interior, centre_ids)
-                if (e.step - t0_step) % cfg.run.checkpoint_every < p.sample_every or (
-                    time.perf_counter() - last_ckpt > 120
-                ):
-                    save_checkpoint()
-                    last_ckpt = time.perf_counter()
-    except KeyboardInterrupt:
-        # an interrupt may land between a chunk and its sample, or inside the sample: drop a
-        # half-appended sample and take the one this step is owed, so that the resumed transit
-        # records exactly the frames of one that never stopped
-        n = min(len(v) for v in records.values())
-        for v in records.values():
-            del v[n:]
-        done = e.step - t0_step
-        if done % p.sample_every == 0 and (not records["step"] or records["step"][-1] != done):
-            beads, centre = track.sample(e)
-            _record(records, e, t0_step, cfg, beads, centre, ins.interior, centre_ids)
-        save_checkpoint()
-        raise
-    except SimulationError as exc:
-        write_json(
-            summary_path,
-            {"status": "failed", "error": str(exc), "seed": seed, "provenance": provenance()},
+    def finish(
+        self,
+        status: str,
+        q: dict[str, Any],
+        flow: dict[str, Any],
+        warnings: list[str],
+        total_wall: float,
+    ) -> dict[str, Any]:
+        """Writes ``capsule.npz`` and ``summary.json`` and returns the summary."""
+        cfg, ins, e = self.cfg, self.ins, self.driver.engine
+        self.save()
+        records = self.samples.records
+        beads = np.array(records["beads"])
+        ch = cfg.channel
+        walls = geometry.wall_polylines(ch)
+        x, y = beads[..., 0], beads[..., 1]
+        areas = 0.5 * np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1)
+        atomic_savez(
+            self.folder.capsule,
+            **{k: np.array(records[k]) for k in CAPSULE_SERIES if k != "beads"},
+            beads=beads,
+            n_inserted=len(ins.interior[0]),
+            membrane=cfg.capsule.membrane,
+            l0_q=q["l0_q"],
+            area_q=q["area_q"],
+            R0=cfg.capsule.radius,
+            A0=cfg.capsule.reference_area(),
+            lx=ch.length,
+            ly=ch.height,
+            constriction_width=ch.constriction_width if ch.kind == "constriction" else np.nan,
+            body_force=cfg.flow.body_force,
+            regions=regions(cfg),
+            wall_bottom=walls[0].points if walls else np.zeros((0, 2)),
+            wall_top=walls[1].points if len(walls) > 1 else np.zeros((0, 2)),
+            dt=cfg.integrator.dt,
         )
-        raise
-    save_checkpoint()
-    beads = np.array(records["beads"])
-    ch = cfg.channel
-    walls = geometry.wall_polylines(ch)
-    a0 = cfg.capsule.reference_area()
-    x, y = beads[..., 0], beads[..., 1]
-    areas = 0.5 * np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1)
-    atomic_savez(
-        out / "capsule.npz",
-        time=np.array(records["time"]),
-        step=np.array(records["step"]),
-        beads=beads,
-        centre=np.array(records["centre"]),
-        n_inside=np.array(records["n_inside"]),
-        n_wrong_side=np.array(records["n_wrong_side"]),
-        n_inserted=len(ins.interior[0]),
-        membrane=cfg.capsule.membrane,
-        l0_q=q["l0_q"],
-        area_q=q["area_q"],
-        R0=cfg.capsule.radius,
-        A0=a0,
-        lx=ch.length,
-        ly=ch.height,
-        constriction_width=ch.constriction_width if ch.kind == "constriction" else np.nan,
-        body_force=cfg.flow.body_force,
-        regions=regions(cfg),
-        wall_bottom=walls[0].points if walls else np.zeros((0, 2)),
-        wall_top=walls[1].points if len(walls) > 1 else np.zeros((0, 2)),
-        dt=cfg.integrator.dt,
-    )
-    thermo = e.thermo()
-    n_steps = e.step - t0_step
-    rate = thermo["wall_crossings"] / max(e.n * max(n_steps, 1), 1)
-    if rate > 1e-6:
-        warnings.append(f"wall crossings: {rate:.2e} per particle-step exceeds 1e-6")
-    sampled = [int(v) for v in records["n_wrong_side"] if v >= 0]
-    wrong_max = max(sampled, default=0)
-    reflections, fallbacks, failures = (int(v) for v in np.add(bounce_offset, e.membrane_bounces()))
-    if cfg.capsule.membrane == "impermeable" and (wrong_max or failures):
-        warnings.append(
-            f"impermeable membrane: up to {wrong_max} particles on the wrong side "
-            f"({failures} reflections could not restore a side)"
-        )
-    summary = {
-        "status": status,
-        "seed": seed,
-        "l0_q": q["l0_q"],
-        "quiescent_bond_vs_spring_rest": q["l0_q"] / q["spring_rest"] - 1.0,
-        "quiescent_area_vs_A0": q["area_q"] / q["A0"] - 1.0,
-        "n_particles": int(e.n),
-        "frames": len(records["step"]),
-        "transit_steps": int(n_steps),
-        "transit_time": float(n_steps * cfg.integrator.dt),
-        "area_drift_max": float(np.max(np.abs(areas / q["area_q"] - 1.0))),
-        "membrane": cfg.capsule.membrane,
-        "interior_at_insertion": len(ins.interior[0]),
-        "interior_fill_change": int(ins.filled[0]),
-        "wrong_side_max": wrong_max,
-        "membrane_reflections": int(reflections),
-        "membrane_reflection_fallbacks": int(fallbacks),
-        "wall_crossings_per_particle_step": rate,
-        "flow_steady": bool(flow["steady"]),
-        "flux_history": [float(v) for v in flow["flux_history"]],
-        "wall_time_s": wall_time,
-        "total_wall_time_s": time.perf_counter() - t_start,
-        "warnings": warnings,
-        "config": cfg.model_dump(by_alias=True),
-        "provenance": provenance(),
-    }
-    write_json(summary_path, summary)
-    _write_progress(out, 1.0)
-    return summary
-
-
-def _record(
-    records: dict[str, list[Any]],
-    e: Any,
-    t0_step: int,
-    cfg: RunConfig,
-    beads: np.ndarray,
-    centre: np.ndarray,
-    labels: list[np.ndarray],
-    centre_ids: list[int],
-) -> None:
-    records["time"].append((e.step - t0_step) * cfg.integrator.dt)
-    records["step"].append(e.step - t0_step)
-    records["beads"].append(beads)
-    records["centre"].append(centre)
-    every = max(1, 200 // cfg.protocol.sample_every)
-    n, wrong = (
-        interior_counts(e, labels, centre_ids) if len(records["step"]) % every == 1 else (-1, -1)
-    )
-    records["n_inside"].append(n)
-    records["n_wrong_side"].append(wrong)
+        n_steps = self.driver.step
+        rate = e.thermo()["wall_crossings"] / max(e.n * max(n_steps, 1), 1)
+        if rate > 1e-6:
+            warnings.append(f"wall crossings: {rate:.2e} per particle-step exceeds 1e-6")
+        sampled = [int(v) for v in records["n_wrong_side"] if v >= 0]
+        wrong_max = max(sampled, default=0)
+        reflections, fallbacks, failures = (int(v) for v in self.bounces())
+        if cfg.capsule.membrane == "impermeable" and (wrong_max or failures):
+            warnings.append(
+                f"impermeable membrane: up to {wrong_max} particles on the wrong side "
+                f"({failures} reflections could not restore a side)"
+            )
+        summary = {
+            "status": status,
+            "seed": self.seed,
+            "l0_q": q["l0_q"],
+            "quiescent_bond_vs_spring_rest": q["l0_q"] / q["spring_rest"] - 1.0,
+            "quiescent_area_vs_A0": q["area_q"] / q["A0"] - 1.0,
+            "n_particles": int(e.n),
+            "frames": len(records["step"]),
+            "transit_steps": int(n_steps),
+            "transit_time": float(n_steps * cfg.integrator.dt),
+            "area_drift_max": float(np.max(np.abs(areas / q["area_q"] - 1.0))),
+            "membrane": cfg.capsule.membrane,
+            "interior_at_insertion": len(ins.interior[0]),
+            "interior_fill_change": int(ins.filled[0]),
+            "wrong_side_max": wrong_max,
+            "membrane_reflections": int(reflections),
+            "membrane_reflection_fallbacks": int(fallbacks),
+            "wall_crossings_per_particle_step": rate,
+            "flow_steady": bool(flow["steady"]),
+            "flux_history": [float(v) for v in flow["flux_history"]],
+            "wall_time_s": self.driver.wall_time,
+            "total_wall_time_s": total_wall,
+            "warnings": warnings,
+            "config": cfg.model_dump(by_alias=True),
+            "provenance": provenance(),
+        }
+        write_json(self.folder.summary, summary)
+        _write_progress(self.folder.root, 1.0)
+        return summary
 
 
 def _write_progress(out: Path, fraction: float) -> None:

@@ -1,0 +1,98 @@
+"""The outputs of a transit and of a run are pinned: the same configuration and seed give the
+same bits, whichever Python code drives the engine (issue 9: "the study's outputs are unchanged
+for the same seed, same numbers before and after").
+
+The hashes were taken at commit 751498b (trajectory version 2), before the one driver and its
+observers replaced the two engine loops of ``Simulation`` and ``run_transit``; they held after.
+They change only with the engine's trajectory (re-pin them together with
+``crates/mechanopore-core/tests/fingerprint.rs`` and a ``TRAJECTORY_VERSION`` bump) or with a
+deliberate change of the protocol, said in docs/decisions.md."""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+import pytest
+
+from mechanopore import _core
+from mechanopore.config import parse_config
+from mechanopore.protocols.transit import run_transit
+from mechanopore.simulation import Simulation
+from mechanopore.studies.paper import study_runs
+
+TRANSIT_PINS = {
+    "time": "8dd490c89ff527c7",
+    "step": "e26aeac9304893d7",
+    "beads": "e387814faf7466ed",
+    "centre": "cb580e84b2b971ab",
+    "n_inside": "c0789c317b1c392f",
+    "n_wrong_side": "ddaa86e8c6cd19b5",
+}
+RUN_PINS = {"thermo": "eaf23c432e95c28e", "x": "e5e966da14cc1393", "fields": "a06ca8863636cec1"}
+
+
+def _h(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()[:16]
+
+
+pytestmark = pytest.mark.skipif(
+    _core.TRAJECTORY_VERSION != 2, reason="pinned at trajectory version 2: re-pin"
+)
+
+
+def test_quick_study_transit_is_pinned(tmp_path):
+    """The quick study's W = 3.2 transit, 600 steps (31 frames), seed 1."""
+    run = [r for r in study_runs(quick=True, seeds=1) if r.series == "constriction"][0]
+    data = dict(run.config)
+    data["protocol"] = dict(data["protocol"], max_transit_steps=600)
+    s = run_transit(parse_config(data), tmp_path / "t", seed=1, flow_cache=tmp_path / "cache")
+    assert s["frames"] == 31
+    with np.load(tmp_path / "t" / "capsule.npz") as z:
+        got = {k: _h(np.ascontiguousarray(z[k]).tobytes()) for k in TRANSIT_PINS}
+    assert got == TRANSIT_PINS
+
+
+def test_run_with_an_impermeable_capsule_is_pinned(tmp_path):
+    """``mechanopore run`` of a small constriction with an impermeable capsule: thermo.csv,
+    the final positions and the binned fields, with checkpoints and frames on the way."""
+    cfg = parse_config(
+        {
+            "channel": {
+                "kind": "constriction",
+                "length": 60,
+                "height": 16,
+                "constriction_width": 8,
+                "inlet_length": 15,
+                "converging_length": 10,
+                "constriction_length": 10,
+                "diverging_length": 10,
+                "outlet_length": 15,
+            },
+            "capsule": {
+                "enabled": True,
+                "centres": [[10, 8]],
+                "diameter": 6.0,
+                "membrane": "impermeable",
+            },
+            "flow": {"body_force": 0.05},
+            "protocol": {"target_x": 50},
+            "run": {
+                "steps": 400,
+                "thermo_every": 50,
+                "trajectory_every": 100,
+                "checkpoint_every": 200,
+                "seed": 3,
+                "threads": 1,
+            },
+        }
+    )
+    out = tmp_path / "sim"
+    summary = Simulation(cfg, out, progress=False).run()
+    assert summary["status"] == "complete" and summary["steps_done"] == 400
+    got = {"thermo": _h((out / "thermo.csv").read_bytes())}
+    with np.load(out / "checkpoint.npz") as z:
+        got["x"] = _h(z["x"].tobytes())
+    with np.load(out / "fields.npz") as z:
+        got["fields"] = _h(z["sums"].tobytes())
+    assert got == RUN_PINS
