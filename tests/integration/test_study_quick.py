@@ -89,18 +89,19 @@ def test_incomplete_runs_are_said_and_change_the_exit_status(quick_study):
 
 
 def test_capsule_passes_the_constriction(quick_study):
-    """The capsule passes the two wider constrictions (centroid beyond the constriction's end);
-    the narrowest (W = D/3) either passes or is recorded as incomplete."""
+    """The capsule passes every constriction, the narrowest (W = D/3) too: centroid beyond
+    the constriction's end, the run complete (issue 9: with 60 000 steps the W = 3.2 transit
+    stopped at x = 55.8, so the end-to-end test tested a capsule that never got through)."""
+    widths = []
     for r in _runs(quick_study):
         if r["series"] != "constriction":
             continue
         z = np.load(quick_study / r["folder"] / "capsule.npz")
         cx = S.area_centroid(z["beads"])[..., 0]
         end = float(z["regions"][3])
-        if r["params"]["constriction_width"] >= 4.8:
-            assert r["status"] == "complete" and cx[-1] > end, (r["name"], cx[-1], end)
-        elif r["status"] == "complete":
-            assert cx[-1] > end
+        assert r["status"] == "complete" and cx[-1] > end, (r["name"], cx[-1], end)
+        widths.append(r["params"]["constriction_width"])
+    assert sorted(widths) == [3.2, 4.8, 6.4]
 
 
 def test_quality_bounds(quick_study):

@@ -105,7 +105,9 @@ def study_runs(
             "develop_min_windows": 2,
             "develop_max_windows": 3,
             "target_x": target_x,
-            "max_transit_steps": 60000,
+            # W = 3.2 needs about 78 000 steps (400 tau; at 0.1 rc/tau through the inlet, then
+            # slower): 60 000 stopped it at x = 55.8, just inside the constriction
+            "max_transit_steps": 150000,
         }
         run = {"soft_start_steps": 500, "checkpoint_every": 5000, "threads": 1}
     else:
