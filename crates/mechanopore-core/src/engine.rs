@@ -22,8 +22,6 @@
 //! same pairs in the same order and computes the same IEEE operations, so trajectories do not
 //! depend on the CPU.
 
-use rayon::prelude::*;
-
 use crate::domain::Domain;
 use crate::error::{invalid_model, invalid_state, Error, Result};
 use crate::forces::{fdpd_pair, wall_force, PairParams, WallParams};
@@ -31,26 +29,10 @@ use crate::membranes::{self, bounce, Membrane};
 use crate::model::{LateralWeight, Model};
 use crate::observe::{self, Fields, Thermo};
 use crate::pairs::{self, PairBatch, PairEnv, PairOut, BATCH};
+use crate::parallel::{chunk, chunks, Pool, Strips, SyncPtr};
 use crate::rng::{self, Noise, Stream};
 use crate::state::State;
 use crate::walls::Walls;
-
-/// A raw pointer that may cross threads. Every use writes indices that the strip/chunk
-/// partition makes disjoint between the tasks that run at the same time.
-#[derive(Clone, Copy)]
-struct SyncPtr<T>(*mut T);
-unsafe impl<T> Send for SyncPtr<T> {}
-unsafe impl<T> Sync for SyncPtr<T> {}
-impl<T> SyncPtr<T> {
-    /// # Safety
-    /// `i` is in bounds and no other task touches index `i` concurrently.
-    #[inline(always)]
-    unsafe fn at(self, i: usize) -> *mut T {
-        self.0.add(i)
-    }
-}
-
-const CHUNK: usize = 4096;
 
 /// The cell grid of the neighbour search.
 #[derive(Debug, Clone, Copy)]
@@ -477,40 +459,6 @@ impl<'a> WallCtx<'a> {
     }
 }
 
-/// The engine's worker threads. With one thread the work runs on the calling thread: handing it
-/// to a one-thread rayon pool costs two thread wake-ups per parallel region (about 6 % of a
-/// one-thread step, measured). Chunks are evaluated and collected in index order either way, so
-/// results do not depend on the thread count.
-struct Pool(Option<rayon::ThreadPool>);
-
-impl Pool {
-    fn new(threads: usize) -> Result<Self> {
-        if threads <= 1 {
-            return Ok(Pool(None));
-        }
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map(|p| Pool(Some(p)))
-            .map_err(|e| invalid_model("threads", e.to_string()))
-    }
-
-    /// `f(0), …, f(count − 1)`, in parallel where there are threads, collected in index order.
-    fn map<R: Send, F: Fn(usize) -> R + Sync + Send>(&self, count: usize, f: F) -> Vec<R> {
-        match &self.0 {
-            None => (0..count).map(f).collect(),
-            Some(p) => p.install(|| (0..count).into_par_iter().map(f).collect()),
-        }
-    }
-
-    fn for_each<F: Fn(usize) + Sync + Send>(&self, count: usize, f: F) {
-        match &self.0 {
-            None => (0..count).for_each(f),
-            Some(p) => p.install(|| (0..count).into_par_iter().for_each(f)),
-        }
-    }
-}
-
 /// A running simulation.
 pub struct Engine {
     model: Model,
@@ -520,7 +468,7 @@ pub struct Engine {
     wall: WallParams,
     walls: Walls,
     grid: Grid,
-    strips: Vec<(usize, usize)>,
+    strips: Strips,
     pool: Pool,
     threads: usize,
     max_disp2: f64,
@@ -652,13 +600,7 @@ impl Engine {
             inv_csx: ncx as f64 / model.lx,
             inv_csy: ncy as f64 / model.ly,
         };
-        let mut ns = (ncx / 2).max(2);
-        if ns % 2 == 1 {
-            ns -= 1;
-        }
-        let strips = (0..ns)
-            .map(|s| (s * ncx / ns, (s + 1) * ncx / ns))
-            .collect();
+        let strips = Strips::new(ncx);
         let walls = Walls::new(
             &model.polylines,
             model.lx,
@@ -945,10 +887,10 @@ impl Engine {
         );
         let ids = &st.id;
         type ChunkResult = (u64, Option<Error>, Vec<bounce::Candidate>);
-        let results: Vec<ChunkResult> = self.pool.map(n.div_ceil(CHUNK), |c| {
+        let results: Vec<ChunkResult> = self.pool.map(chunks(n), |c| {
             let mut crossed = 0u64;
             let mut near = Vec::new();
-            for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+            for i in chunk(c, n) {
                 // SAFETY: chunks are disjoint index ranges.
                 unsafe {
                     let (x, y, vx, vy) = (p.0.at(i), p.1.at(i), p.2.at(i), p.3.at(i));
@@ -1237,8 +1179,8 @@ impl Engine {
             SyncPtr(w.fy.as_mut_ptr()),
             SyncPtr(w.tq.as_mut_ptr()),
         );
-        self.pool.for_each(n.div_ceil(CHUNK), |c| {
-            for k in c * CHUNK..((c + 1) * CHUNK).min(n) {
+        self.pool.for_each(chunks(n), |c| {
+            for k in chunk(c, n) {
                 let i = order[k] as usize;
                 // SAFETY: chunks are disjoint ranges of k.
                 unsafe {
@@ -1287,33 +1229,22 @@ impl Engine {
             fy: wp.8,
             tq: wp.9,
         };
-        let strips = &self.strips;
         let transverse = self.transverse;
-        let mut strip_virial = vec![0.0; strips.len()];
-        for phase in 0..2 {
-            // strips phase, phase + 2, phase + 4, ...
-            let v: Vec<f64> = self
-                .pool
-                .map(strips.len().saturating_sub(phase).div_ceil(2), |t| {
-                    let (c0, c1) = strips[phase + 2 * t];
-                    if transverse {
-                        ctx.strip::<true>(c0, c1, &out)
-                    } else {
-                        ctx.strip::<false>(c0, c1, &out)
-                    }
-                });
-            for (t, val) in v.into_iter().enumerate() {
-                strip_virial[phase + 2 * t] = val;
+        let strip_virial = self.strips.run(&self.pool, |c0, c1| {
+            if transverse {
+                ctx.strip::<true>(c0, c1, &out)
+            } else {
+                ctx.strip::<false>(c0, c1, &out)
             }
-        }
+        });
         let mut virial: f64 = strip_virial.iter().sum();
         virial += self.long_pairs_and_membranes();
         // walls and body force, per particle
         let wc = WallCtx::new(&self.walls, self.wall, &self.model, self.step);
         let work = &self.work;
-        let wall_virial: Vec<f64> = self.pool.map(n.div_ceil(CHUNK), |c| {
+        let wall_virial: Vec<f64> = self.pool.map(chunks(n), |c| {
             let mut v = 0.0;
-            for k in c * CHUNK..((c + 1) * CHUNK).min(n) {
+            for k in chunk(c, n) {
                 let (fx, fy, tq) = wc.force(work, k, &mut v);
                 // SAFETY: chunks are disjoint ranges of k; pair phases are finished.
                 unsafe {
@@ -1492,8 +1423,8 @@ impl Engine {
         );
         let order = &self.order;
         let w = &self.work;
-        self.pool.for_each(n.div_ceil(CHUNK), |c| {
-            for k in c * CHUNK..((c + 1) * CHUNK).min(n) {
+        self.pool.for_each(chunks(n), |c| {
+            for k in chunk(c, n) {
                 let i = order[k] as usize;
                 // SAFETY: order is a permutation, so each i is written by one k only.
                 unsafe {

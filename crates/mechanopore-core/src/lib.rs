@@ -29,6 +29,7 @@ pub mod membranes;
 pub mod model;
 pub mod observe;
 pub mod pairs;
+mod parallel;
 pub mod rng;
 pub mod state;
 pub mod walls;

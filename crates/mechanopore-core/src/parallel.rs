@@ -1,0 +1,125 @@
+//! The engine's parallelism: the worker pool, the fixed chunks of the per-particle loops and the
+//! strips of the pair loop, with the raw pointer through which parallel tasks write disjoint
+//! indices.
+//!
+//! Nothing here depends on the thread count: the chunks are fixed ranges of `CHUNK` indices, the
+//! strips are fixed by the box, and results are collected in index order, so every sum is taken
+//! in the same order on any number of threads.
+
+use rayon::prelude::*;
+
+use crate::error::{invalid_model, Result};
+
+/// A raw pointer that may cross threads. Every use writes indices that the strip/chunk
+/// partition makes disjoint between the tasks that run at the same time.
+#[derive(Clone, Copy)]
+pub(crate) struct SyncPtr<T>(pub(crate) *mut T);
+// SAFETY: the pointer is only dereferenced through `at`, whose callers guarantee that tasks
+// running at the same time touch disjoint indices.
+unsafe impl<T> Send for SyncPtr<T> {}
+unsafe impl<T> Sync for SyncPtr<T> {}
+impl<T> SyncPtr<T> {
+    /// # Safety
+    /// `i` is in bounds and no other task touches index `i` concurrently.
+    #[inline(always)]
+    pub(crate) unsafe fn at(self, i: usize) -> *mut T {
+        self.0.add(i)
+    }
+}
+
+/// Indices per chunk of the per-particle loops.
+pub(crate) const CHUNK: usize = 4096;
+
+/// The number of chunks of `n` indices.
+#[inline(always)]
+pub(crate) fn chunks(n: usize) -> usize {
+    n.div_ceil(CHUNK)
+}
+
+/// The indices of chunk `c` of `n`.
+#[inline(always)]
+pub(crate) fn chunk(c: usize, n: usize) -> std::ops::Range<usize> {
+    c * CHUNK..((c + 1) * CHUNK).min(n)
+}
+
+/// The engine's worker threads. With one thread the work runs on the calling thread: handing it
+/// to a one-thread rayon pool costs two thread wake-ups per parallel region (about 6 % of a
+/// one-thread step, measured). Chunks are evaluated and collected in index order either way, so
+/// results do not depend on the thread count.
+pub(crate) struct Pool(Option<rayon::ThreadPool>);
+
+impl Pool {
+    pub(crate) fn new(threads: usize) -> Result<Self> {
+        if threads <= 1 {
+            return Ok(Pool(None));
+        }
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map(|p| Pool(Some(p)))
+            .map_err(|e| invalid_model("threads", e.to_string()))
+    }
+
+    /// `f(0), …, f(count − 1)`, in parallel where there are threads, collected in index order.
+    pub(crate) fn map<R: Send, F: Fn(usize) -> R + Sync + Send>(
+        &self,
+        count: usize,
+        f: F,
+    ) -> Vec<R> {
+        match &self.0 {
+            None => (0..count).map(f).collect(),
+            Some(p) => p.install(|| (0..count).into_par_iter().map(f).collect()),
+        }
+    }
+
+    pub(crate) fn for_each<F: Fn(usize) + Sync + Send>(&self, count: usize, f: F) {
+        match &self.0 {
+            None => (0..count).for_each(f),
+            Some(p) => p.install(|| (0..count).into_par_iter().for_each(f)),
+        }
+    }
+}
+
+/// The cell columns cut into an even number of strips (fixed by the box, not by the threads).
+/// A strip writes only to its own cells and the first column of the next strip, so the even
+/// strips run in parallel, then the odd ones.
+#[derive(Debug, Clone)]
+pub(crate) struct Strips(Vec<(usize, usize)>);
+
+impl Strips {
+    /// Strips of about two columns each over `ncx` columns, at least two, an even number.
+    pub(crate) fn new(ncx: usize) -> Strips {
+        let mut ns = (ncx / 2).max(2);
+        if ns % 2 == 1 {
+            ns -= 1;
+        }
+        Strips(
+            (0..ns)
+                .map(|s| (s * ncx / ns, (s + 1) * ncx / ns))
+                .collect(),
+        )
+    }
+
+    /// `f(c0, c1)` of every strip [c0, c1), in two phases (even strips in parallel, then odd
+    /// strips); the values in strip order.
+    #[inline]
+    pub(crate) fn run<F: Fn(usize, usize) -> f64 + Sync + Send>(
+        &self,
+        pool: &Pool,
+        f: F,
+    ) -> Vec<f64> {
+        let strips = &self.0;
+        let mut values = vec![0.0; strips.len()];
+        for phase in 0..2 {
+            // strips phase, phase + 2, phase + 4, ...
+            let v: Vec<f64> = pool.map(strips.len().saturating_sub(phase).div_ceil(2), |t| {
+                let (c0, c1) = strips[phase + 2 * t];
+                f(c0, c1)
+            });
+            for (t, val) in v.into_iter().enumerate() {
+                values[phase + 2 * t] = val;
+            }
+        }
+        values
+    }
+}
