@@ -30,7 +30,7 @@ use crate::model::{LateralWeight, Model};
 use crate::observe::{self, Fields, Thermo};
 use crate::pairs::{self, PairBatch, PairEnv, PairOut, BATCH};
 use crate::parallel::{chunk, chunks, Pool, Strips, SyncPtr};
-use crate::rng::{self, Noise, Stream};
+use crate::rng::{self, Noise};
 use crate::state::State;
 use crate::walls::Walls;
 
@@ -432,9 +432,8 @@ impl<'a> WallCtx<'a> {
             self.walls.for_each_nearest(px, py, |near| {
                 let h = near.signed;
                 if h > 0.0 && h < wall.r_cut {
-                    let ctr = [work.id[k], near.polyline, step as u32, (step >> 32) as u32];
-                    let words = rng::philox4x32_10(ctr, rng::key(self.seed, Stream::Wall));
-                    let (xi1, xi2) = rng::unit_pair(self.noise, words);
+                    let (xi1, xi2) =
+                        rng::wall_noise(self.seed, self.noise, step, work.id[k], near.polyline);
                     // relative to the wall (x − 0 = x bitwise, so walls at rest keep their bits)
                     let u = self.velocity[near.polyline as usize];
                     let f = wall_force(
@@ -1519,16 +1518,8 @@ impl Engine {
             self.walls.for_each_nearest(st.x[i], st.y[i], |near| {
                 let h = near.signed;
                 if h > 0.0 && h < self.wall.r_cut {
-                    let ctr = [
-                        st.id[i],
-                        near.polyline,
-                        self.step as u32,
-                        (self.step >> 32) as u32,
-                    ];
-                    let (xi1, xi2) = rng::unit_pair(
-                        m.noise,
-                        rng::philox4x32_10(ctr, rng::key(m.seed, Stream::Wall)),
-                    );
+                    let (xi1, xi2) =
+                        rng::wall_noise(m.seed, m.noise, self.step, st.id[i], near.polyline);
                     let u = m.polylines[near.polyline as usize].velocity;
                     let f = wall_force(
                         &self.wall,

@@ -115,6 +115,12 @@ pub fn pair_counter(id_a: u32, id_b: u32, step: u64) -> [u32; 4] {
     ]
 }
 
+/// The counter of the wall noise for particle `id` and polyline `polyline` at `step`.
+#[inline(always)]
+pub fn wall_counter(id: u32, polyline: u32, step: u64) -> [u32; 4] {
+    [id, polyline, step as u32, (step >> 32) as u32]
+}
+
 /// The key of a stream for a run seed.
 #[inline(always)]
 pub fn key(seed: u32, stream: Stream) -> [u32; 2] {
@@ -126,6 +132,16 @@ pub fn pair_noise(seed: u32, noise: Noise, step: u64, id_a: u32, id_b: u32) -> (
     unit_pair(
         noise,
         philox4x32_10(pair_counter(id_a, id_b, step), key(seed, Stream::Pair)),
+    )
+}
+
+/// The two unit-variance numbers (ξ1, ξ2) of particle `id` and the imaginary particle of
+/// polyline `polyline` at `step`.
+#[inline(always)]
+pub fn wall_noise(seed: u32, noise: Noise, step: u64, id: u32, polyline: u32) -> (f64, f64) {
+    unit_pair(
+        noise,
+        philox4x32_10(wall_counter(id, polyline, step), key(seed, Stream::Wall)),
     )
 }
 
@@ -185,6 +201,26 @@ mod tests {
             assert_ne!(
                 pair_noise(5, noise, 10, 3, 9),
                 pair_noise(6, noise, 10, 3, 9)
+            );
+        }
+    }
+
+    /// The wall stream is its own: a particle and a polyline with the numbers of a pair get
+    /// other noise than that pair.
+    #[test]
+    fn wall_noise_is_its_own_stream() {
+        for noise in [Noise::Uniform, Noise::Gaussian] {
+            assert_ne!(
+                wall_noise(5, noise, 10, 3, 9),
+                pair_noise(5, noise, 10, 3, 9)
+            );
+            assert_ne!(
+                wall_noise(5, noise, 10, 3, 9),
+                wall_noise(5, noise, 10, 9, 3)
+            );
+            assert_ne!(
+                wall_noise(5, noise, 10, 3, 1),
+                wall_noise(5, noise, 11, 3, 1)
             );
         }
     }
