@@ -860,11 +860,11 @@ impl Engine {
         let dt = self.model.dt;
         let inv_m = 1.0 / self.model.mass;
         let half_dt2_m = 0.5 * dt * dt * inv_m;
-        let (lx, ly, periodic_y) = (self.model.lx, self.model.ly, self.model.periodic_y);
+        let domain = Domain::of(&self.model);
+        let (lx, ly, periodic_y) = (domain.lx, domain.ly, domain.periodic_y);
         let n = self.st.len();
         let max_disp2 = self.max_disp2;
         let step = self.step;
-        let domain = Domain { lx, ly, periodic_y };
         self.begin_bounce(domain);
         let walls = &self.walls;
         let has_walls = !self.model.polylines.is_empty();
@@ -963,19 +963,10 @@ impl Engine {
                             }
                         }
                     }
-                    if nx >= lx {
-                        nx -= lx;
-                    } else if nx < 0.0 {
-                        nx += lx;
-                    }
-                    if periodic_y {
-                        if ny >= ly {
-                            ny -= ly;
-                        } else if ny < 0.0 {
-                            ny += ly;
-                        }
-                    } else if !(-1.0..=ly + 1.0).contains(&ny)
-                        || walls.is_solid(walls.cell_of(nx, ny))
+                    let (nx, ny) = domain.shift_back(nx, ny);
+                    if !periodic_y
+                        && (!(-1.0..=ly + 1.0).contains(&ny)
+                            || walls.is_solid(walls.cell_of(nx, ny)))
                     {
                         return (
                             crossed,
@@ -988,9 +979,7 @@ impl Engine {
                         );
                     }
                     // guard the wrap against round-off to exactly lx
-                    if nx >= lx {
-                        nx = 0.0;
-                    }
+                    let nx = domain.seam_x(nx);
                     if bouncing && (mirrored || bouncer.near(nx, ny)) {
                         near.push(bounce::Candidate {
                             index: i as u32,
@@ -1111,11 +1100,7 @@ impl Engine {
                 ),
             )
         })?;
-        let d = Domain {
-            lx: self.model.lx,
-            ly: self.model.ly,
-            periodic_y: self.model.periodic_y,
-        };
+        let d = Domain::of(&self.model);
         let ioi = &self.index_of_id;
         let ci = ioi[cap.centre_id as usize] as usize;
         let (cx, cy) = (self.st.x[ci], self.st.y[ci]);
@@ -1340,6 +1325,7 @@ impl Engine {
             tq: atq,
         } = &mut self.work;
         let m = &self.model;
+        let domain = Domain::of(m);
         let nk = self.nk;
         let mut virial = 0.0;
         let idx: Vec<usize> = self.long_ids.iter().map(|&id| sorted(id)).collect();
@@ -1352,12 +1338,8 @@ impl Engine {
                     continue;
                 }
                 let p = &self.params[ki * nk + kj];
-                let mut dx = x[i] - x[j];
-                dx -= m.lx * (dx / m.lx).round();
-                let mut dy = y[i] - y[j];
-                if m.periodic_y {
-                    dy -= m.ly * (dy / m.ly).round();
-                }
+                let dx = domain.image_x(x[i] - x[j]);
+                let dy = domain.image_y(y[i] - y[j]);
                 let r2 = dx * dx + dy * dy;
                 if r2 >= p.r_cut * p.r_cut || r2 == 0.0 {
                     continue;
@@ -1475,6 +1457,7 @@ impl Engine {
     pub fn evaluate_forces_bruteforce(&self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         let st = &self.st;
         let m = &self.model;
+        let domain = Domain::of(m);
         let n = st.len();
         let (mut fx, mut fy, mut tq) = (
             vec![m.body_force[0]; n],
@@ -1484,12 +1467,8 @@ impl Engine {
         let spin = |i: usize| if m.spin { st.spin[i] } else { 0.0 };
         for i in 0..n {
             for j in i + 1..n {
-                let mut dx = st.x[i] - st.x[j];
-                let mut dy = st.y[i] - st.y[j];
-                dx -= m.lx * (dx / m.lx).round();
-                if m.periodic_y {
-                    dy -= m.ly * (dy / m.ly).round();
-                }
+                let dx = domain.image_x(st.x[i] - st.x[j]);
+                let dy = domain.image_y(st.y[i] - st.y[j]);
                 let p = &self.params[st.kind[i] as usize * self.nk + st.kind[j] as usize];
                 let r2 = dx * dx + dy * dy;
                 if r2 >= p.r_cut * p.r_cut || r2 == 0.0 {
