@@ -24,9 +24,10 @@
 
 use crate::domain::Domain;
 use crate::error::{invalid_model, invalid_state, Error, Result};
+use crate::forces::wall::WallCtx;
 use crate::forces::{fdpd_pair, wall_force, PairParams, WallParams};
 use crate::membranes::{self, bounce, Membrane};
-use crate::model::{LateralWeight, Model};
+use crate::model::Model;
 use crate::observe::{self, Fields, Thermo};
 use crate::pairs::{self, PairBatch, PairEnv, PairOut, BATCH};
 use crate::parallel::{chunk, chunks, Pool, Strips, SyncPtr};
@@ -54,17 +55,17 @@ impl Grid {
 
 /// Working copies of the particles in cell order (velocities are the predicted ṽ, ω̃).
 #[derive(Debug, Default, Clone)]
-struct Work {
-    x: Vec<f64>,
-    y: Vec<f64>,
-    vx: Vec<f64>,
-    vy: Vec<f64>,
-    spin: Vec<f64>,
-    fx: Vec<f64>,
-    fy: Vec<f64>,
-    tq: Vec<f64>,
-    id: Vec<u32>,
-    kind: Vec<u8>,
+pub(crate) struct Work {
+    pub(crate) x: Vec<f64>,
+    pub(crate) y: Vec<f64>,
+    pub(crate) vx: Vec<f64>,
+    pub(crate) vy: Vec<f64>,
+    pub(crate) spin: Vec<f64>,
+    pub(crate) fx: Vec<f64>,
+    pub(crate) fy: Vec<f64>,
+    pub(crate) tq: Vec<f64>,
+    pub(crate) id: Vec<u32>,
+    pub(crate) kind: Vec<u8>,
 }
 
 impl Work {
@@ -394,70 +395,6 @@ impl<'a> PairCtx<'a> {
     }
 }
 
-/// The wall and body forces on one working particle.
-struct WallCtx<'a> {
-    walls: &'a Walls,
-    wall: WallParams,
-    /// Velocity of each polyline (its imaginary particles move with it).
-    velocity: Vec<[f64; 2]>,
-    has_walls: bool,
-    bf: [f64; 2],
-    seed: u32,
-    step: u64,
-    noise: Noise,
-}
-
-impl<'a> WallCtx<'a> {
-    fn new(walls: &'a Walls, wall: WallParams, model: &Model, step: u64) -> Self {
-        WallCtx {
-            walls,
-            wall,
-            velocity: model.polylines.iter().map(|p| p.velocity).collect(),
-            has_walls: !model.polylines.is_empty(),
-            bf: model.body_force,
-            seed: model.seed,
-            step,
-            noise: model.noise,
-        }
-    }
-
-    /// (fx, fy, torque) on working particle k: the body force plus one imaginary-particle force
-    /// per polyline within the wall cutoff; adds r·F^C of each to `virial`, in polyline order.
-    #[inline(always)]
-    fn force(&self, work: &Work, k: usize, virial: &mut f64) -> (f64, f64, f64) {
-        let (mut fx, mut fy, mut tq) = (self.bf[0], self.bf[1], 0.0);
-        if self.has_walls {
-            let (px, py) = (work.x[k], work.y[k]);
-            let (wall, step) = (&self.wall, self.step);
-            self.walls.for_each_nearest(px, py, |near| {
-                let h = near.signed;
-                if h > 0.0 && h < wall.r_cut {
-                    let (xi1, xi2) =
-                        rng::wall_noise(self.seed, self.noise, step, work.id[k], near.polyline);
-                    // relative to the wall (x − 0 = x bitwise, so walls at rest keep their bits)
-                    let u = self.velocity[near.polyline as usize];
-                    let f = wall_force(
-                        wall,
-                        px - near.wx,
-                        py - near.wy,
-                        h,
-                        work.vx[k] - u[0],
-                        work.vy[k] - u[1],
-                        work.spin[k],
-                        xi1,
-                        xi2,
-                    );
-                    fx += f.fx;
-                    fy += f.fy;
-                    tq += f.torque;
-                    *virial += f.virial;
-                }
-            });
-        }
-        (fx, fy, tq)
-    }
-}
-
 /// A running simulation.
 pub struct Engine {
     model: Model,
@@ -538,35 +475,6 @@ fn grid_table(model: &Model, all: &[PairParams]) -> (Vec<PairParams>, Vec<bool>)
     (grid, long)
 }
 
-fn pair_table(model: &Model) -> Vec<PairParams> {
-    let nk = model.kinds.len();
-    let mut t = vec![PairParams::new(0.0, 0.0, 0.0, 1.0, model.kbt, model.dt); nk * nk];
-    for p in &model.pairs {
-        let (a, b) = (
-            model.kind_index(&p.kind_a).unwrap(),
-            model.kind_index(&p.kind_b).unwrap(),
-        );
-        let pp = PairParams::new(p.a, p.gamma_par, p.gamma_perp, p.r_cut, model.kbt, model.dt);
-        t[a * nk + b] = pp;
-        t[b * nk + a] = pp;
-    }
-    t
-}
-
-fn wall_params(model: &Model) -> WallParams {
-    let w = &model.wall;
-    WallParams::new(
-        w.a,
-        w.gamma_par,
-        w.gamma_perp,
-        w.alpha,
-        w.r_cut,
-        w.lateral_weight == LateralWeight::Double,
-        model.kbt,
-        model.dt,
-    )
-}
-
 impl Engine {
     /// Builds an engine. With `recompute_forces` the forces and torques of `state` are replaced
     /// by an evaluation at the current positions and velocities (noise of step `step`); without
@@ -616,7 +524,7 @@ impl Engine {
             .fold(model.wall.r_cut, f64::min);
         let transverse = model.pairs.iter().any(|p| p.gamma_perp > 0.0);
         let n = state.len();
-        let params = pair_table(&model);
+        let params = PairParams::table(&model);
         let (grid_params, long) = grid_table(&model, &params);
         let max_id = state.id.iter().copied().max().unwrap_or(0) as usize;
         if max_id > 16 * n + 1024 {
@@ -678,7 +586,7 @@ impl Engine {
             bouncer: bounce::Bouncer::default(),
             bounce_stats: bounce::BounceStats::default(),
             params,
-            wall: wall_params(&model),
+            wall: WallParams::of(&model),
             nk,
             transverse,
             walls,
@@ -779,9 +687,9 @@ impl Engine {
             ));
         }
         self.model.dt = dt;
-        self.params = pair_table(&self.model);
+        self.params = PairParams::table(&self.model);
         self.grid_params = grid_table(&self.model, &self.params).0;
-        self.wall = wall_params(&self.model);
+        self.wall = WallParams::of(&self.model);
         Ok(())
     }
 

@@ -1,7 +1,4 @@
-//! Pure interaction kernels. The neighbour loops live in `engine.rs`; a kernel sees one pair's
-//! geometry, velocities and noise and returns the force on i and the torque (the same on both).
-//!
-//! FDPD pair force (Pan, Pivkin & Karniadakis 2008 as restated by Rajkamal & Vedantam, eqs. 3–9,
+//! The FDPD pair force (Pan, Pivkin & Karniadakis 2008 as restated by Rajkamal & Vedantam, eqs. 3–9,
 //! reduced to 2D in physics.md §2.2–2.4). With r_ij = r_i − r_j, r = |r_ij|, e = r_ij/r,
 //! Γ = 1 − r/rc, ω̄ = (ω_i + ω_j)/2 and the contact velocity u = v_ij + ω̄ (r_y, −r_x):
 //!
@@ -13,6 +10,9 @@
 //! ```
 //!
 //! F_ji = −F_ij exactly: every term flips sign under i ↔ j while Γ, ξ1, ξ2 do not.
+
+use super::PairForce;
+use crate::model::Model;
 
 /// Pre-computed parameters of one kind pair. Dimensions: `a` force; `gamma_*` force·time/length;
 /// `sigma_*_dt` = σ/√Δt, force; `r_cut` length.
@@ -41,15 +41,23 @@ impl PairParams {
             inv_r_cut: 1.0 / r_cut,
         }
     }
-}
 
-/// Result of a pair kernel: force on i (−force on j), torque on both, r_ij·F^C for the virial.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct PairForce {
-    pub fx: f64,
-    pub fy: f64,
-    pub torque: f64,
-    pub virial: f64,
+    /// The table of every kind pair, `nk × nk`, row-major (kind pairs the model does not name
+    /// never interact: a = γ = 0).
+    pub fn table(model: &Model) -> Vec<PairParams> {
+        let nk = model.kinds.len();
+        let mut t = vec![PairParams::new(0.0, 0.0, 0.0, 1.0, model.kbt, model.dt); nk * nk];
+        for p in &model.pairs {
+            let (a, b) = (
+                model.kind_index(&p.kind_a).unwrap(),
+                model.kind_index(&p.kind_b).unwrap(),
+            );
+            let pp = PairParams::new(p.a, p.gamma_par, p.gamma_perp, p.r_cut, model.kbt, model.dt);
+            t[a * nk + b] = pp;
+            t[b * nk + a] = pp;
+        }
+        t
+    }
 }
 
 /// The FDPD pair kernel. `TRANSVERSE = false` drops the γ⊥ friction, the transverse noise and the
@@ -95,92 +103,6 @@ pub fn fdpd_pair<const TRANSVERSE: bool>(
         fy,
         torque,
         virial: r * fc,
-    }
-}
-
-/// Wall (imaginary fluid particle) parameters, physics.md §4.3.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct WallParams {
-    pub a: f64,
-    pub gamma_par: f64,
-    pub sigma_par_dt: f64,
-    /// α γ⊥ (the lateral friction is this × Γ² or × Γ⁴).
-    pub alpha_gamma_perp: f64,
-    pub two_kbt: f64,
-    pub inv_sqrt_dt: f64,
-    pub r_cut: f64,
-    pub inv_r_cut: f64,
-    pub double_weight: bool,
-}
-
-impl WallParams {
-    #[allow(clippy::too_many_arguments)]
-    pub fn new(
-        a: f64,
-        gamma_par: f64,
-        gamma_perp: f64,
-        alpha: f64,
-        r_cut: f64,
-        double_weight: bool,
-        kbt: f64,
-        dt: f64,
-    ) -> Self {
-        let inv_sqrt_dt = 1.0 / dt.sqrt();
-        WallParams {
-            a,
-            gamma_par,
-            sigma_par_dt: (2.0 * kbt * gamma_par).sqrt() * inv_sqrt_dt,
-            alpha_gamma_perp: alpha * gamma_perp,
-            two_kbt: 2.0 * kbt,
-            inv_sqrt_dt,
-            r_cut,
-            inv_r_cut: 1.0 / r_cut,
-            double_weight,
-        }
-    }
-}
-
-/// Force and torque on a particle from the imaginary wall particle at its nearest wall point.
-/// (dx, dy) = r_i − r_w with length h, 0 < h < rc; the wall point is at rest with no spin.
-///
-/// ```text
-/// F^C  = a Γ e,   F∥ = −γ∥ Γ² (e·u) e,   F⊥ = −γ⊥_fw (u − (e·u) e),  γ⊥_fw = α Γ² γ⊥ (single)
-/// F^S  = (1/√Δt) [σ∥ Γ ξ1 e + √(2 kBT γ⊥_fw) ξ2 e⊥],   τ = −½ r_iw × F,  u = v_i + (ω_i/2)(r_y, −r_x)
-/// ```
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-pub fn wall_force(
-    p: &WallParams,
-    dx: f64,
-    dy: f64,
-    h: f64,
-    vx: f64,
-    vy: f64,
-    spin: f64,
-    xi1: f64,
-    xi2: f64,
-) -> PairForce {
-    let inv_h = 1.0 / h;
-    let (ex, ey) = (dx * inv_h, dy * inv_h);
-    let g = 1.0 - h * p.inv_r_cut;
-    let g2 = g * g;
-    let wbar = 0.5 * spin;
-    let ux = vx + wbar * dy;
-    let uy = vy - wbar * dx;
-    let eu = ex * ux + ey * uy;
-    let fc = p.a * g;
-    let central = fc - g2 * p.gamma_par * eu + g * p.sigma_par_dt * xi1;
-    let weight = if p.double_weight { g2 * g2 } else { g2 };
-    let gperp = p.alpha_gamma_perp * weight;
-    let s = (p.two_kbt * gperp).sqrt() * p.inv_sqrt_dt * xi2;
-    let (upx, upy) = (ux - eu * ex, uy - eu * ey);
-    let tx = -gperp * upx - s * ey;
-    let ty = -gperp * upy + s * ex;
-    PairForce {
-        fx: central * ex + tx,
-        fy: central * ey + ty,
-        torque: -0.5 * (dx * ty - dy * tx),
-        virial: h * fc,
     }
 }
 
@@ -288,20 +210,5 @@ mod tests {
             let uy = dvy - wbar * dx;
             assert!(f.fx * ux + f.fy * uy <= 1e-14);
         }
-    }
-
-    /// A wall particle at rest: pushes away, damps tangential motion, single vs double weight.
-    #[test]
-    fn wall_kernel() {
-        let single = WallParams::new(50.0, 45.0, 45.0, 1.0, 1.0, false, 0.1, 0.005);
-        let double = WallParams {
-            double_weight: true,
-            ..single
-        };
-        let f = wall_force(&single, 0.0, 0.5, 0.5, 1.0, 0.0, 0.0, 0.0, 0.0);
-        assert!((f.fy - 25.0).abs() < 1e-12);
-        assert!((f.fx + 45.0 * 0.25).abs() < 1e-12);
-        let fd = wall_force(&double, 0.0, 0.5, 0.5, 1.0, 0.0, 0.0, 0.0, 0.0);
-        assert!((fd.fx + 45.0 * 0.0625).abs() < 1e-12);
     }
 }
