@@ -33,6 +33,7 @@ use crate::pairs::{self, PairBatch, PairEnv, PairOut, BATCH};
 use crate::parallel::{chunk, chunks, Pool, Strips, SyncPtr};
 use crate::rng::{self, Noise};
 use crate::state::State;
+use crate::walls::crossing::{Crossing, Reversed};
 use crate::walls::Walls;
 
 /// The cell grid of the neighbour search.
@@ -634,16 +635,7 @@ impl Engine {
                     ),
                 ));
             }
-            if self.walls.is_solid(self.walls.cell_of(x, y)) {
-                return Err(invalid_state(
-                    "x",
-                    format!("particle {id} at ({x}, {y}) is inside a wall"),
-                ));
-            }
-            let mut inside = false;
-            self.walls
-                .for_each_nearest(x, y, |n| inside |= n.signed < 0.0);
-            if inside {
+            if self.walls.contains(x, y) {
                 return Err(invalid_state(
                     "x",
                     format!("particle {id} at ({x}, {y}) is inside a wall"),
@@ -829,34 +821,23 @@ impl Engine {
                     let mut ny = *y + ddy;
                     let mut mirrored = false;
                     if has_walls {
-                        let mut deepest: Option<(f64, f64, f64, u32)> = None;
-                        walls.for_each_nearest(nx, ny, |near| {
-                            if near.signed < 0.0 && deepest.is_none_or(|d| near.signed < d.0) {
-                                deepest = Some((near.signed, near.wx, near.wy, near.polyline));
+                        let reversed = Reversed {
+                            vx: &mut *vx,
+                            vy: &mut *vy,
+                            spin: &mut *w,
+                            fx: &mut *fx,
+                            fy: &mut *fy,
+                            torque: &mut *tq,
+                        };
+                        match walls.cross(wall_velocity, nx, ny, reversed) {
+                            Crossing::Fluid => {}
+                            Crossing::Mirrored(mx, my) => {
+                                (nx, ny) = (mx, my);
+                                crossed += 1;
+                                mirrored = true;
                             }
-                        });
-                        if let Some((_, wx, wy, pl)) = deepest {
-                            // mirror through the nearest wall point, bounce back (in the frame
-                            // of a moving wall: v → 2 u_wall − v)
-                            nx = 2.0 * wx - nx;
-                            ny = 2.0 * wy - ny;
-                            let u = wall_velocity[pl as usize];
-                            if u == [0.0, 0.0] {
-                                *vx = -*vx;
-                                *vy = -*vy;
-                            } else {
-                                *vx = 2.0 * u[0] - *vx;
-                                *vy = 2.0 * u[1] - *vy;
-                            }
-                            *w = -*w;
-                            *fx = -*fx;
-                            *fy = -*fy;
-                            *tq = -*tq;
-                            crossed += 1;
-                            mirrored = true;
-                            let mut still = false;
-                            walls.for_each_nearest(nx, ny, |near| still |= near.signed < 0.0);
-                            if still {
+                            Crossing::StillInside(nx, ny) => {
+                                crossed += 1;
                                 return (
                                     crossed,
                                     Some(Error::BlowUp {
@@ -975,14 +956,7 @@ impl Engine {
                 let (c, b) = bead_of[id[i] as usize];
                 c != u32::MAX && b != u32::MAX
             },
-            |px, py| {
-                if !has_walls {
-                    return false;
-                }
-                let mut inside = walls.is_solid(walls.cell_of(px, py));
-                walls.for_each_nearest(px, py, |near| inside |= near.signed < 0.0);
-                inside
-            },
+            |px, py| has_walls && walls.contains(px, py),
         );
         self.bounce_stats.bounces += stats.bounces;
         self.bounce_stats.fallbacks += stats.fallbacks;

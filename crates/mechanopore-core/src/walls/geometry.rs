@@ -1,5 +1,5 @@
-//! Wall geometry, apart from the wall interaction: polylines of line segments, the nearest point
-//! on each polyline, which side is fluid, and a per-cell list of the segments that can matter.
+//! Wall geometry: polylines of line segments, the nearest point on each polyline, which side is
+//! fluid, and a per-cell list of the segments that can matter.
 //!
 //! Nearest point (physics.md §4.2): vector projection t = clamp((P−A)·(B−A)/|B−A|², 0, 1),
 //! W = A + t(B−A); this replaces the paper's slope formulas (its eq. 13 has a sign error) and
@@ -284,6 +284,22 @@ impl Walls {
                 signed,
             });
         }
+    }
+
+    /// Whether the point lies on the solid side of the nearest point of some polyline within
+    /// reach of its cell.
+    #[inline(always)]
+    pub fn penetrates(&self, px: f64, py: f64) -> bool {
+        let mut inside = false;
+        self.for_each_nearest(px, py, |near| inside |= near.signed < 0.0);
+        inside
+    }
+
+    /// Whether the point lies inside a wall: in a solid cell, or on the solid side of a
+    /// polyline within reach.
+    #[inline(always)]
+    pub fn contains(&self, px: f64, py: f64) -> bool {
+        self.is_solid(self.cell_of(px, py)) || self.penetrates(px, py)
     }
 
     /// Signed distance of a point to every polyline (exhaustive; for tests and setup).
