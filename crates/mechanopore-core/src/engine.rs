@@ -26,6 +26,7 @@ use crate::domain::Domain;
 use crate::error::{invalid_model, invalid_state, Error, Result};
 use crate::forces::wall::WallCtx;
 use crate::forces::{fdpd_pair, wall_force, PairParams, WallParams};
+use crate::membranes::beads::Beads;
 use crate::membranes::{self, bounce, Membrane};
 use crate::model::Model;
 use crate::observe::{self, Fields, Thermo};
@@ -430,27 +431,12 @@ pub struct Engine {
     inv_order: Vec<u32>,
     /// Per-thread cell counts of the binning, then their first slots (`bin`).
     hist: Vec<u32>,
-    /// Per identifier: (capsule, bead index) for membrane beads, (u32::MAX, 0) otherwise.
-    bead_of: Vec<(u32, u32)>,
+    /// Which capsule and ring place each identifier has.
+    beads: Beads,
     /// The bounce-back of impermeable membranes (scratch kept between steps).
     bouncer: bounce::Bouncer,
     /// Reflections off impermeable membranes since this engine was built.
     bounce_stats: bounce::BounceStats,
-}
-
-/// 0 for bonded membrane neighbours (k, k+1) without `bonded_conservative`, else 1
-/// (physics.md §5.4).
-fn conservative_factor(bead_of: &[(u32, u32)], m: &Model, a: u32, b: u32) -> f64 {
-    let (ca, ba) = bead_of[a as usize];
-    let (cb, bb) = bead_of[b as usize];
-    if ca == cb && ca != u32::MAX && ba != u32::MAX && bb != u32::MAX {
-        let cap = &m.capsules[ca as usize];
-        let d = ba.abs_diff(bb);
-        if (d == 1 || d as usize == cap.bead_ids.len() - 1) && !cap.bonded_conservative {
-            return 0.0;
-        }
-    }
-    1.0
 }
 
 /// A pair entry that never interacts (finite, so masking it cannot make NaN).
@@ -538,35 +524,7 @@ impl Engine {
         for (k, &id) in state.id.iter().enumerate() {
             index_of_id[id as usize] = k as u32;
         }
-        let mut bead_of = vec![(u32::MAX, 0u32); max_id + 1];
-        for (c, cap) in model.capsules.iter().enumerate() {
-            for (b, &id) in cap
-                .bead_ids
-                .iter()
-                .chain(std::iter::once(&cap.centre_id))
-                .enumerate()
-            {
-                let field = format!("capsules[{c}].bead_ids");
-                if id as usize > max_id || index_of_id[id as usize] == u32::MAX {
-                    return Err(invalid_model(
-                        field,
-                        format!("no particle has identifier {id}"),
-                    ));
-                }
-                if bead_of[id as usize].0 != u32::MAX {
-                    return Err(invalid_model(
-                        field,
-                        format!("particle {id} is in two capsules or twice"),
-                    ));
-                }
-                let bead = if b < cap.bead_ids.len() {
-                    b as u32
-                } else {
-                    u32::MAX
-                };
-                bead_of[id as usize] = (c as u32, bead);
-            }
-        }
+        let beads = Beads::new(&model, &index_of_id)?;
         let long_kind: Vec<bool> = (0..nk).map(|k| (0..nk).any(|j| long[k * nk + j])).collect();
         let mut long_ids: Vec<u32> = state
             .id
@@ -583,7 +541,7 @@ impl Engine {
             index_of_id,
             inv_order: vec![0; n],
             hist: Vec::new(),
-            bead_of,
+            beads,
             bouncer: bounce::Bouncer::default(),
             bounce_stats: bounce::BounceStats::default(),
             params,
@@ -946,16 +904,13 @@ impl Engine {
         let State {
             x, y, vx, vy, id, ..
         } = &mut self.st;
-        let bead_of = &self.bead_of;
+        let beads = &self.beads;
         let walls = &self.walls;
         let has_walls = !self.model.polylines.is_empty();
         let stats = self.bouncer.resolve(
             bounce::Particles { x, y, vx, vy },
             candidates,
-            |i| {
-                let (c, b) = bead_of[id[i] as usize];
-                c != u32::MAX && b != u32::MAX
-            },
+            |i| beads.is_ring_bead(id[i]),
             |px, py| has_walls && walls.contains(px, py),
         );
         self.bounce_stats.bounces += stats.bounces;
@@ -1002,8 +957,7 @@ impl Engine {
         );
         let mut ids: Vec<u32> = (0..self.st.len())
             .filter(|&i| {
-                let (bc, b) = self.bead_of[self.st.id[i] as usize];
-                if bc == c as u32 && b != u32::MAX {
+                if self.beads.is_ring_bead_of(self.st.id[i], c) {
                     return false;
                 }
                 let px = cx + d.image_x(self.st.x[i] - cx);
@@ -1226,7 +1180,7 @@ impl Engine {
                 if r2 >= p.r_cut * p.r_cut || r2 == 0.0 {
                     continue;
                 }
-                let conservative = conservative_factor(&self.bead_of, m, id[i], id[j]);
+                let conservative = self.beads.conservative_factor(m, id[i], id[j]);
                 let (xi1, xi2) = rng::pair_noise(m.seed, m.noise, self.step, id[i], id[j]);
                 let f = fdpd_pair::<true>(
                     p,
@@ -1367,7 +1321,7 @@ impl Engine {
                     0.5 * (spin(i) + spin(j)),
                     xi1,
                     xi2,
-                    conservative_factor(&self.bead_of, m, st.id[i], st.id[j]),
+                    self.beads.conservative_factor(m, st.id[i], st.id[j]),
                 );
                 fx[i] += f.fx;
                 fy[i] += f.fy;

@@ -15,6 +15,7 @@
 //! An impermeable membrane (`Membrane::Impermeable`) also reflects every fluid particle whose
 //! drift would cross a segment between two adjacent beads (`bounce.rs`).
 
+pub(crate) mod beads;
 pub mod bending;
 pub mod bounce;
 

@@ -1,0 +1,79 @@
+//! Which particles form the capsules: per identifier, its capsule and its place on the ring, and
+//! the bonded-neighbour rule of the capsule–capsule pairs (physics.md §5.4).
+
+use crate::error::{invalid_model, Result};
+use crate::model::Model;
+
+/// Per identifier: (capsule, bead index) for membrane beads, (capsule, u32::MAX) for a centre
+/// bead, (u32::MAX, 0) for a particle of no capsule.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Beads(Vec<(u32, u32)>);
+
+impl Beads {
+    /// The table of the model's capsules; `index_of_id` has an entry per identifier up to the
+    /// largest (u32::MAX for unused identifiers). Refuses a capsule that names an identifier no
+    /// particle has, and a particle named twice.
+    pub(crate) fn new(model: &Model, index_of_id: &[u32]) -> Result<Beads> {
+        let max_id = index_of_id.len() - 1;
+        let mut bead_of = vec![(u32::MAX, 0u32); max_id + 1];
+        for (c, cap) in model.capsules.iter().enumerate() {
+            for (b, &id) in cap
+                .bead_ids
+                .iter()
+                .chain(std::iter::once(&cap.centre_id))
+                .enumerate()
+            {
+                let field = format!("capsules[{c}].bead_ids");
+                if id as usize > max_id || index_of_id[id as usize] == u32::MAX {
+                    return Err(invalid_model(
+                        field,
+                        format!("no particle has identifier {id}"),
+                    ));
+                }
+                if bead_of[id as usize].0 != u32::MAX {
+                    return Err(invalid_model(
+                        field,
+                        format!("particle {id} is in two capsules or twice"),
+                    ));
+                }
+                let bead = if b < cap.bead_ids.len() {
+                    b as u32
+                } else {
+                    u32::MAX
+                };
+                bead_of[id as usize] = (c as u32, bead);
+            }
+        }
+        Ok(Beads(bead_of))
+    }
+
+    /// Whether `id` is a membrane bead (of any capsule; not a centre bead).
+    #[inline]
+    pub(crate) fn is_ring_bead(&self, id: u32) -> bool {
+        let (c, b) = self.0[id as usize];
+        c != u32::MAX && b != u32::MAX
+    }
+
+    /// Whether `id` is a membrane bead of capsule `c`.
+    #[inline]
+    pub(crate) fn is_ring_bead_of(&self, id: u32, c: usize) -> bool {
+        let (bc, b) = self.0[id as usize];
+        bc == c as u32 && b != u32::MAX
+    }
+
+    /// 0 for bonded membrane neighbours (k, k+1) without `bonded_conservative`, else 1
+    /// (physics.md §5.4).
+    #[inline]
+    pub(crate) fn conservative_factor(&self, m: &Model, a: u32, b: u32) -> f64 {
+        let (ca, ba) = self.0[a as usize];
+        let (cb, bb) = self.0[b as usize];
+        if ca == cb && ca != u32::MAX && ba != u32::MAX && bb != u32::MAX {
+            let cap = &m.capsules[ca as usize];
+            let d = ba.abs_diff(bb);
+            if (d == 1 || d as usize == cap.bead_ids.len() - 1) && !cap.bonded_conservative {
+                return 0.0;
+            }
+        }
+        1.0
+    }
+}
