@@ -27,6 +27,7 @@ pub mod error;
 pub mod forces;
 pub mod membranes;
 pub mod model;
+mod neighbors;
 pub mod observe;
 pub mod pairs;
 mod parallel;

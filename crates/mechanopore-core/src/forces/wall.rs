@@ -7,8 +7,9 @@
 //! `rng::wall_noise`. The geometry (nearest points, sides) is `walls/`.
 
 use super::PairForce;
-use crate::engine::Work;
 use crate::model::{LateralWeight, Model};
+use crate::neighbors::work::Work;
+use crate::parallel::{chunk, chunks, Pool};
 use crate::rng::{self, Noise};
 use crate::walls::Walls;
 
@@ -140,10 +141,32 @@ impl<'a> WallCtx<'a> {
         }
     }
 
+    /// Adds the wall and body force of every working particle to its force, in parallel chunks
+    /// (after the pair loops); returns Σ r·F^C, summed in chunk order.
+    pub(crate) fn add_forces(&self, pool: &Pool, work: &mut Work) -> f64 {
+        let n = work.len();
+        let out = work.force_ptrs();
+        let work = &*work;
+        let wall_virial: Vec<f64> = pool.map(chunks(n), |c| {
+            let mut v = 0.0;
+            for k in chunk(c, n) {
+                let (fx, fy, tq) = self.force(work, k, &mut v);
+                // SAFETY: chunks are disjoint ranges of k; pair phases are finished.
+                unsafe {
+                    *out.fx.at(k) += fx;
+                    *out.fy.at(k) += fy;
+                    *out.tq.at(k) += tq;
+                }
+            }
+            v
+        });
+        wall_virial.iter().sum::<f64>()
+    }
+
     /// (fx, fy, torque) on working particle k: the body force plus one imaginary-particle force
     /// per polyline within the wall cutoff; adds r·F^C of each to `virial`, in polyline order.
     #[inline(always)]
-    pub(crate) fn force(&self, work: &Work, k: usize, virial: &mut f64) -> (f64, f64, f64) {
+    fn force(&self, work: &Work, k: usize, virial: &mut f64) -> (f64, f64, f64) {
         let (mut fx, mut fy, mut tq) = (self.bf[0], self.bf[1], 0.0);
         if self.has_walls {
             let (px, py) = (work.x[k], work.y[k]);

@@ -1,0 +1,123 @@
+//! The cell list, rebuilt every step by a counting sort: cells of at least the grid cutoff,
+//! x-major order, and the master index of each cell-order slot.
+
+use crate::model::Model;
+use crate::parallel::{Pool, Strips, SyncPtr};
+
+/// The cell grid of the neighbour search.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Grid {
+    pub ncx: usize,
+    pub ncy: usize,
+    pub inv_csx: f64,
+    pub inv_csy: f64,
+}
+
+impl Grid {
+    /// Cells of at least the grid cutoff (the largest cutoff of the solvent and the walls);
+    /// at least one row between walls.
+    pub(crate) fn new(model: &Model) -> Grid {
+        let cut = model.grid_cutoff();
+        let ncx = (model.lx / cut).floor() as usize;
+        let ncy = ((model.ly / cut).floor() as usize).max(1);
+        Grid {
+            ncx,
+            ncy,
+            inv_csx: ncx as f64 / model.lx,
+            inv_csy: ncy as f64 / model.ly,
+        }
+    }
+
+    /// The cell of a point of the box (clamped into the grid; x-major).
+    #[inline(always)]
+    fn cell(&self, x: f64, y: f64) -> usize {
+        let cx = ((x * self.inv_csx) as isize).clamp(0, self.ncx as isize - 1) as usize;
+        let cy = ((y * self.inv_csy) as isize).clamp(0, self.ncy as isize - 1) as usize;
+        cx * self.ncy + cy
+    }
+}
+
+/// The particles binned by cell, and the strips of the pair loop over its columns.
+#[derive(Debug, Clone)]
+pub(crate) struct CellList {
+    pub grid: Grid,
+    pub strips: Strips,
+    /// First cell-order slot of each cell, then the end (`ncx · ncy + 1` entries).
+    pub cell_start: Vec<u32>,
+    /// Master index of each cell-order slot.
+    pub order: Vec<u32>,
+    /// Cell of each master index (scratch of `bin`).
+    cell_of: Vec<u32>,
+    /// Per-thread cell counts of the binning, then their first slots (`bin`).
+    hist: Vec<u32>,
+}
+
+impl CellList {
+    /// The grid of a model, for `n` particles (binned by `bin`).
+    pub(crate) fn new(model: &Model, n: usize) -> CellList {
+        let grid = Grid::new(model);
+        CellList {
+            grid,
+            strips: Strips::new(grid.ncx),
+            cell_start: vec![0; grid.ncx * grid.ncy + 1],
+            order: vec![0; n],
+            cell_of: vec![0; n],
+            hist: Vec::new(),
+        }
+    }
+
+    /// Sorts the particles by cell into `order` and `cell_start`: a stable counting sort, so the
+    /// order depends on the state only. The index range is cut into one part per thread; each
+    /// part is counted and then scattered on its own, after a serial pass that gives part p of
+    /// cell c its first slot (all parts before p in cell c, then p). This is the serial stable
+    /// sort's result for any number of parts, so the thread count never changes it.
+    pub(crate) fn bin(&mut self, pool: &Pool, threads: usize, x: &[f64], y: &[f64]) {
+        let n = x.len();
+        let g = self.grid;
+        let ncell = g.ncx * g.ncy;
+        let parts = threads.clamp(1, n.max(1));
+        let per = n.div_ceil(parts);
+        self.cell_of.resize(n, 0);
+        self.order.resize(n, 0);
+        self.hist.resize(parts * ncell, 0);
+        let (hp, cp) = (
+            SyncPtr(self.hist.as_mut_ptr()),
+            SyncPtr(self.cell_of.as_mut_ptr()),
+        );
+        pool.for_each(parts, |p| {
+            // SAFETY: part p owns row p of hist and the index range [p·per, (p+1)·per).
+            let h = unsafe { std::slice::from_raw_parts_mut(hp.at(p * ncell), ncell) };
+            h.fill(0);
+            for i in p * per..((p + 1) * per).min(n) {
+                let c = g.cell(x[i], y[i]);
+                unsafe { *cp.at(i) = c as u32 };
+                h[c] += 1;
+            }
+        });
+        let mut next = 0u32;
+        for c in 0..ncell {
+            self.cell_start[c] = next;
+            for p in 0..parts {
+                let h = &mut self.hist[p * ncell + c];
+                let count = *h;
+                *h = next;
+                next += count;
+            }
+        }
+        self.cell_start[ncell] = next;
+        // fresh pointers: the serial pass above borrowed hist mutably
+        let hp = SyncPtr(self.hist.as_mut_ptr());
+        let op = SyncPtr(self.order.as_mut_ptr());
+        let cell_of = &self.cell_of;
+        pool.for_each(parts, |p| {
+            // SAFETY: row p is part p's; the slots it hands out are disjoint from every other
+            // part's (they are counted apart above) and lie below n.
+            let h = unsafe { std::slice::from_raw_parts_mut(hp.at(p * ncell), ncell) };
+            for i in p * per..((p + 1) * per).min(n) {
+                let c = cell_of[i] as usize;
+                unsafe { *op.at(h[c] as usize) = i as u32 };
+                h[c] += 1;
+            }
+        });
+    }
+}
