@@ -23,9 +23,12 @@
 //! depend on the CPU.
 
 use crate::domain::Domain;
-use crate::error::{invalid_model, invalid_state, Error, Result};
+use crate::error::{invalid_model, invalid_state, Result};
 use crate::forces::wall::WallCtx;
 use crate::forces::{fdpd_pair, wall_force, PairParams, WallParams};
+use crate::integrate::drift::Drift;
+use crate::integrate::kick::{store_forces, Kick};
+use crate::integrate::predict::predict;
 use crate::membranes::beads::Beads;
 use crate::membranes::{self, bounce, Membrane};
 use crate::model::Model;
@@ -34,10 +37,9 @@ use crate::neighbors::long::{grid_table, LongPairs};
 use crate::neighbors::traversal::{add_pair_forces, PairSetup};
 use crate::neighbors::work::Work;
 use crate::observe::{self, Fields, Thermo};
-use crate::parallel::{chunk, chunks, Pool, SyncPtr};
+use crate::parallel::Pool;
 use crate::rng;
 use crate::state::State;
-use crate::walls::crossing::{Crossing, Reversed};
 use crate::walls::Walls;
 
 /// A running simulation.
@@ -160,7 +162,7 @@ impl Engine {
         }
         if recompute_forces {
             e.compute_forces(0.0);
-            e.scatter_forces_only();
+            store_forces(&mut e.st, &e.cells.order, &e.work, e.model.spin);
         }
         Ok(e)
     }
@@ -308,142 +310,28 @@ impl Engine {
         let inv_m = 1.0 / self.model.mass;
         let half_dt2_m = 0.5 * dt * dt * inv_m;
         let domain = Domain::of(&self.model);
-        let (lx, ly, periodic_y) = (domain.lx, domain.ly, domain.periodic_y);
-        let n = self.st.len();
-        let max_disp2 = self.max_disp2;
-        let step = self.step;
         self.begin_bounce(domain);
-        let walls = &self.walls;
-        let has_walls = !self.model.polylines.is_empty();
         let wall_velocity: Vec<[f64; 2]> =
             self.model.polylines.iter().map(|p| p.velocity).collect();
-        let wall_velocity = &wall_velocity;
-        let bouncer = &self.bouncer;
-        let bouncing = bouncer.is_active();
-        let st = &mut self.st;
-        let p = (
-            SyncPtr(st.x.as_mut_ptr()),
-            SyncPtr(st.y.as_mut_ptr()),
-            SyncPtr(st.vx.as_mut_ptr()),
-            SyncPtr(st.vy.as_mut_ptr()),
-            SyncPtr(st.spin.as_mut_ptr()),
-            SyncPtr(st.fx.as_mut_ptr()),
-            SyncPtr(st.fy.as_mut_ptr()),
-            SyncPtr(st.torque.as_mut_ptr()),
-        );
-        let ids = &st.id;
-        type ChunkResult = (u64, Option<Error>, Vec<bounce::Candidate>);
-        let results: Vec<ChunkResult> = self.pool.map(chunks(n), |c| {
-            let mut crossed = 0u64;
-            let mut near = Vec::new();
-            for i in chunk(c, n) {
-                // SAFETY: chunks are disjoint index ranges.
-                unsafe {
-                    let (x, y, vx, vy) = (p.0.at(i), p.1.at(i), p.2.at(i), p.3.at(i));
-                    let (w, fx, fy, tq) = (p.4.at(i), p.5.at(i), p.6.at(i), p.7.at(i));
-                    let ddx = dt * *vx + half_dt2_m * *fx;
-                    let ddy = dt * *vy + half_dt2_m * *fy;
-                    let d2 = ddx * ddx + ddy * ddy;
-                    if d2.is_nan() || d2 > max_disp2 {
-                        let msg = if d2.is_finite() {
-                            format!(
-                                "moved {:.3} in one step (limit {:.3})",
-                                d2.sqrt(),
-                                max_disp2.sqrt()
-                            )
-                        } else {
-                            "position, velocity or force is not finite".to_string()
-                        };
-                        return (
-                            crossed,
-                            Some(Error::BlowUp {
-                                step: step + 1,
-                                id: ids[i],
-                                message: msg,
-                            }),
-                            near,
-                        );
-                    }
-                    let mut nx = *x + ddx;
-                    let mut ny = *y + ddy;
-                    let mut mirrored = false;
-                    if has_walls {
-                        let reversed = Reversed {
-                            vx: &mut *vx,
-                            vy: &mut *vy,
-                            spin: &mut *w,
-                            fx: &mut *fx,
-                            fy: &mut *fy,
-                            torque: &mut *tq,
-                        };
-                        match walls.cross(wall_velocity, nx, ny, reversed) {
-                            Crossing::Fluid => {}
-                            Crossing::Mirrored(mx, my) => {
-                                (nx, ny) = (mx, my);
-                                crossed += 1;
-                                mirrored = true;
-                            }
-                            Crossing::StillInside(nx, ny) => {
-                                crossed += 1;
-                                return (
-                                    crossed,
-                                    Some(Error::BlowUp {
-                                        step: step + 1,
-                                        id: ids[i],
-                                        message: format!(
-                                            "still inside a wall at ({nx}, {ny}) after mirroring"
-                                        ),
-                                    }),
-                                    near,
-                                );
-                            }
-                        }
-                    }
-                    let (nx, ny) = domain.shift_back(nx, ny);
-                    if !periodic_y
-                        && (!(-1.0..=ly + 1.0).contains(&ny)
-                            || walls.is_solid(walls.cell_of(nx, ny)))
-                    {
-                        return (
-                            crossed,
-                            Some(Error::BlowUp {
-                                step: step + 1,
-                                id: ids[i],
-                                message: format!("left the fluid region, now at ({nx}, {ny})"),
-                            }),
-                            near,
-                        );
-                    }
-                    // guard the wrap against round-off to exactly lx
-                    let nx = domain.seam_x(nx);
-                    if bouncing && (mirrored || bouncer.near(nx, ny)) {
-                        near.push(bounce::Candidate {
-                            index: i as u32,
-                            x0: *x,
-                            y0: *y,
-                        });
-                    }
-                    *x = nx;
-                    *y = ny;
-                }
-            }
-            (crossed, None, near)
-        });
-        let mut candidates = Vec::new();
-        for (c, err, near) in results {
-            self.crossings += c;
-            if let Some(e) = err {
-                return Err(e);
-            }
-            candidates.extend(near);
-        }
-        if bouncing {
+        let drift = Drift {
+            dt,
+            half_dt2_m,
+            max_disp2: self.max_disp2,
+            step: self.step,
+            domain,
+            walls: &self.walls,
+            has_walls: !self.model.polylines.is_empty(),
+            wall_velocity: &wall_velocity,
+            bouncer: &self.bouncer,
+        };
+        let candidates = drift.run(&self.pool, &mut self.st, &mut self.crossings)?;
+        if self.bouncer.is_active() {
             self.resolve_bounce(&candidates);
         }
         self.step += 1;
         let lambda_dt = self.model.lambda * dt;
         self.compute_forces(lambda_dt);
-        self.kick_and_scatter();
+        Kick::of(&self.model).apply(&self.pool, &mut self.st, &self.cells.order, &self.work);
         if self.step % self.model.sort_every == 0 {
             self.st.permute(&self.cells.order);
             for (k, &id) in self.st.id.iter().enumerate() {
@@ -452,7 +340,7 @@ impl Engine {
         }
         if let Some(f) = self.fields.as_mut() {
             if self.step % f.every == 0 {
-                f.accumulate(&self.st, lx, ly);
+                f.accumulate(&self.st, domain.lx, domain.ly);
             }
         }
         Ok(())
@@ -564,38 +452,16 @@ impl Engine {
     /// Bins particles, gathers the cell-ordered working copies with predicted velocities
     /// (ṽ = v + λΔt F/m; `lambda_dt` = λΔt) and evaluates all forces into `work.f*`.
     fn compute_forces(&mut self, lambda_dt: f64) {
-        let n = self.st.len();
         self.cells
             .bin(&self.pool, self.threads, &self.st.x, &self.st.y);
-        // gather
-        self.work.resize(n);
-        let st = &self.st;
-        let order = &self.cells.order;
-        let (km, ki) = (lambda_dt / self.model.mass, lambda_dt / self.model.inertia);
-        let spin_on = self.model.spin;
-        let wp = self.work.ptrs();
-        self.pool.for_each(chunks(n), |c| {
-            for k in chunk(c, n) {
-                let i = order[k] as usize;
-                // SAFETY: chunks are disjoint ranges of k.
-                unsafe {
-                    *wp.x.at(k) = st.x[i];
-                    *wp.y.at(k) = st.y[i];
-                    *wp.vx.at(k) = st.vx[i] + km * st.fx[i];
-                    *wp.vy.at(k) = st.vy[i] + km * st.fy[i];
-                    *wp.spin.at(k) = if spin_on {
-                        st.spin[i] + ki * st.torque[i]
-                    } else {
-                        0.0
-                    };
-                    *wp.id.at(k) = st.id[i];
-                    *wp.kind.at(k) = st.kind[i];
-                    *wp.fx.at(k) = 0.0;
-                    *wp.fy.at(k) = 0.0;
-                    *wp.tq.at(k) = 0.0;
-                }
-            }
-        });
+        predict(
+            &self.pool,
+            &self.st,
+            &self.cells.order,
+            &self.model,
+            lambda_dt,
+            &mut self.work,
+        );
         let setup = PairSetup {
             domain: Domain::of(&self.model),
             params: &self.grid_params,
@@ -660,56 +526,6 @@ impl Engine {
             afy[c] += fcy;
         }
         virial
-    }
-
-    /// Second half-kick with the new forces, and stores them (master order).
-    fn kick_and_scatter(&mut self) {
-        let n = self.st.len();
-        let half_dt = 0.5 * self.model.dt;
-        let (inv_m, inv_i) = (1.0 / self.model.mass, 1.0 / self.model.inertia);
-        let spin_on = self.model.spin;
-        let st = &mut self.st;
-        let p = (
-            SyncPtr(st.vx.as_mut_ptr()),
-            SyncPtr(st.vy.as_mut_ptr()),
-            SyncPtr(st.spin.as_mut_ptr()),
-            SyncPtr(st.fx.as_mut_ptr()),
-            SyncPtr(st.fy.as_mut_ptr()),
-            SyncPtr(st.torque.as_mut_ptr()),
-        );
-        let order = &self.cells.order;
-        let w = &self.work;
-        self.pool.for_each(chunks(n), |c| {
-            for k in chunk(c, n) {
-                let i = order[k] as usize;
-                // SAFETY: order is a permutation, so each i is written by one k only.
-                unsafe {
-                    *p.0.at(i) += half_dt * (*p.3.at(i) + w.fx[k]) * inv_m;
-                    *p.1.at(i) += half_dt * (*p.4.at(i) + w.fy[k]) * inv_m;
-                    *p.3.at(i) = w.fx[k];
-                    *p.4.at(i) = w.fy[k];
-                    if spin_on {
-                        *p.2.at(i) += half_dt * (*p.5.at(i) + w.tq[k]) * inv_i;
-                        *p.5.at(i) = w.tq[k];
-                    } else {
-                        *p.5.at(i) = 0.0;
-                    }
-                }
-            }
-        });
-    }
-
-    fn scatter_forces_only(&mut self) {
-        for k in 0..self.st.len() {
-            let i = self.cells.order[k] as usize;
-            self.st.fx[i] = self.work.fx[k];
-            self.st.fy[i] = self.work.fy[k];
-            self.st.torque[i] = if self.model.spin {
-                self.work.tq[k]
-            } else {
-                0.0
-            };
-        }
     }
 
     /// Forces and torques at the current positions and velocities (no predictor), with the noise

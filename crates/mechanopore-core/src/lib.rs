@@ -25,6 +25,7 @@ pub mod domain;
 pub mod engine;
 pub mod error;
 pub mod forces;
+mod integrate;
 pub mod membranes;
 pub mod model;
 mod neighbors;

@@ -1,0 +1,170 @@
+//! The drift of the modified velocity-Verlet step, r ← r + Δt v + ½ Δt² F/m (physics.md §3), in
+//! parallel chunks of particles, with what happens to each moved particle: the blow-up guard
+//! (a step longer than a quarter of the smallest cutoff stops the run), the wall-crossing rule
+//! (`walls/crossing.rs`, §4.5), the periodic wrap (`domain.rs`) and, for impermeable membranes,
+//! the candidates of the bounce-back (§5.5), which the engine resolves after the drift.
+
+use super::StatePtrs;
+use crate::domain::Domain;
+use crate::error::{Error, Result};
+use crate::membranes::bounce::{Bouncer, Candidate};
+use crate::parallel::{chunk, chunks, Pool};
+use crate::state::State;
+use crate::walls::crossing::{Crossing, Reversed};
+use crate::walls::Walls;
+
+/// What one chunk of the drift did: wall crossings, the error that stopped it, the particles
+/// near an impermeable ring (in index order).
+type ChunkResult = (u64, Option<Error>, Vec<Candidate>);
+
+/// The constants of one drift.
+pub(crate) struct Drift<'a> {
+    pub dt: f64,
+    /// ½ Δt²/m.
+    pub half_dt2_m: f64,
+    /// The largest squared displacement of one step.
+    pub max_disp2: f64,
+    /// The step the drift leaves (errors name the next one).
+    pub step: u64,
+    pub domain: Domain,
+    pub walls: &'a Walls,
+    pub has_walls: bool,
+    /// The velocity of each polyline.
+    pub wall_velocity: &'a [[f64; 2]],
+    /// The impermeable rings' bounce-back, begun for this drift.
+    pub bouncer: &'a Bouncer,
+}
+
+impl Drift<'_> {
+    /// Moves every particle of `st`; returns the candidates of the membrane bounce-back in index
+    /// order. The wall crossings are added to `crossings`, chunk by chunk in index order, up to
+    /// and including a chunk that stopped on an error.
+    pub(crate) fn run(
+        &self,
+        pool: &Pool,
+        st: &mut State,
+        crossings: &mut u64,
+    ) -> Result<Vec<Candidate>> {
+        let Drift {
+            dt,
+            half_dt2_m,
+            max_disp2,
+            step,
+            domain,
+            walls,
+            has_walls,
+            wall_velocity,
+            bouncer,
+        } = *self;
+        let (ly, periodic_y) = (domain.ly, domain.periodic_y);
+        let bouncing = bouncer.is_active();
+        let n = st.len();
+        let p = StatePtrs::new(st);
+        let ids = &st.id;
+        let results: Vec<ChunkResult> = pool.map(chunks(n), |c| {
+            let mut crossed = 0u64;
+            let mut near = Vec::new();
+            for i in chunk(c, n) {
+                // SAFETY: chunks are disjoint index ranges.
+                unsafe {
+                    let (x, y, vx, vy) = (p.x.at(i), p.y.at(i), p.vx.at(i), p.vy.at(i));
+                    let (w, fx, fy, tq) = (p.spin.at(i), p.fx.at(i), p.fy.at(i), p.torque.at(i));
+                    let ddx = dt * *vx + half_dt2_m * *fx;
+                    let ddy = dt * *vy + half_dt2_m * *fy;
+                    let d2 = ddx * ddx + ddy * ddy;
+                    if d2.is_nan() || d2 > max_disp2 {
+                        let msg = if d2.is_finite() {
+                            format!(
+                                "moved {:.3} in one step (limit {:.3})",
+                                d2.sqrt(),
+                                max_disp2.sqrt()
+                            )
+                        } else {
+                            "position, velocity or force is not finite".to_string()
+                        };
+                        return (
+                            crossed,
+                            Some(Error::BlowUp {
+                                step: step + 1,
+                                id: ids[i],
+                                message: msg,
+                            }),
+                            near,
+                        );
+                    }
+                    let mut nx = *x + ddx;
+                    let mut ny = *y + ddy;
+                    let mut mirrored = false;
+                    if has_walls {
+                        let reversed = Reversed {
+                            vx: &mut *vx,
+                            vy: &mut *vy,
+                            spin: &mut *w,
+                            fx: &mut *fx,
+                            fy: &mut *fy,
+                            torque: &mut *tq,
+                        };
+                        match walls.cross(wall_velocity, nx, ny, reversed) {
+                            Crossing::Fluid => {}
+                            Crossing::Mirrored(mx, my) => {
+                                (nx, ny) = (mx, my);
+                                crossed += 1;
+                                mirrored = true;
+                            }
+                            Crossing::StillInside(nx, ny) => {
+                                crossed += 1;
+                                return (
+                                    crossed,
+                                    Some(Error::BlowUp {
+                                        step: step + 1,
+                                        id: ids[i],
+                                        message: format!(
+                                            "still inside a wall at ({nx}, {ny}) after mirroring"
+                                        ),
+                                    }),
+                                    near,
+                                );
+                            }
+                        }
+                    }
+                    let (nx, ny) = domain.shift_back(nx, ny);
+                    if !periodic_y
+                        && (!(-1.0..=ly + 1.0).contains(&ny)
+                            || walls.is_solid(walls.cell_of(nx, ny)))
+                    {
+                        return (
+                            crossed,
+                            Some(Error::BlowUp {
+                                step: step + 1,
+                                id: ids[i],
+                                message: format!("left the fluid region, now at ({nx}, {ny})"),
+                            }),
+                            near,
+                        );
+                    }
+                    // guard the wrap against round-off to exactly lx
+                    let nx = domain.seam_x(nx);
+                    if bouncing && (mirrored || bouncer.near(nx, ny)) {
+                        near.push(Candidate {
+                            index: i as u32,
+                            x0: *x,
+                            y0: *y,
+                        });
+                    }
+                    *x = nx;
+                    *y = ny;
+                }
+            }
+            (crossed, None, near)
+        });
+        let mut candidates = Vec::new();
+        for (c, err, near) in results {
+            *crossings += c;
+            if let Some(e) = err {
+                return Err(e);
+            }
+            candidates.extend(near);
+        }
+        Ok(candidates)
+    }
+}

@@ -1,0 +1,68 @@
+//! The second half-kick, v ← v + ½ Δt (F + F')/m and ω ← ω + ½ Δt (τ + τ')/I (physics.md §3),
+//! and the store of the new forces in master order.
+
+use super::StatePtrs;
+use crate::model::Model;
+use crate::neighbors::work::Work;
+use crate::parallel::{chunk, chunks, Pool};
+use crate::state::State;
+
+/// The constants of the half-kick.
+pub(crate) struct Kick {
+    half_dt: f64,
+    inv_m: f64,
+    inv_i: f64,
+    spin_on: bool,
+}
+
+impl Kick {
+    pub(crate) fn of(model: &Model) -> Kick {
+        Kick {
+            half_dt: 0.5 * model.dt,
+            inv_m: 1.0 / model.mass,
+            inv_i: 1.0 / model.inertia,
+            spin_on: model.spin,
+        }
+    }
+
+    /// Second half-kick with the new forces `w` (cell order; `order` maps a cell-order slot to
+    /// its master index), and stores them in `st`.
+    pub(crate) fn apply(&self, pool: &Pool, st: &mut State, order: &[u32], w: &Work) {
+        let n = st.len();
+        let Kick {
+            half_dt,
+            inv_m,
+            inv_i,
+            spin_on,
+        } = *self;
+        let p = StatePtrs::new(st);
+        pool.for_each(chunks(n), |c| {
+            for k in chunk(c, n) {
+                let i = order[k] as usize;
+                // SAFETY: order is a permutation, so each i is written by one k only.
+                unsafe {
+                    *p.vx.at(i) += half_dt * (*p.fx.at(i) + w.fx[k]) * inv_m;
+                    *p.vy.at(i) += half_dt * (*p.fy.at(i) + w.fy[k]) * inv_m;
+                    *p.fx.at(i) = w.fx[k];
+                    *p.fy.at(i) = w.fy[k];
+                    if spin_on {
+                        *p.spin.at(i) += half_dt * (*p.torque.at(i) + w.tq[k]) * inv_i;
+                        *p.torque.at(i) = w.tq[k];
+                    } else {
+                        *p.torque.at(i) = 0.0;
+                    }
+                }
+            }
+        });
+    }
+}
+
+/// Stores the forces `w` (cell order) in `st` without a kick (the torque is 0 without spin).
+pub(crate) fn store_forces(st: &mut State, order: &[u32], w: &Work, spin_on: bool) {
+    for k in 0..st.len() {
+        let i = order[k] as usize;
+        st.fx[i] = w.fx[k];
+        st.fy[i] = w.fy[k];
+        st.torque[i] = if spin_on { w.tq[k] } else { 0.0 };
+    }
+}
