@@ -25,7 +25,7 @@
 use crate::domain::Domain;
 use crate::error::{invalid_model, invalid_state, Result};
 use crate::forces::wall::WallCtx;
-use crate::forces::{fdpd_pair, wall_force, PairParams, WallParams};
+use crate::forces::{PairParams, WallParams};
 use crate::integrate::drift::Drift;
 use crate::integrate::kick::{store_forces, Kick};
 use crate::integrate::predict::predict;
@@ -37,8 +37,8 @@ use crate::neighbors::long::{grid_table, LongPairs};
 use crate::neighbors::traversal::{add_pair_forces, PairSetup};
 use crate::neighbors::work::Work;
 use crate::observe::{self, Fields, Thermo};
+use crate::oracle;
 use crate::parallel::Pool;
-use crate::rng;
 use crate::state::State;
 use crate::walls::Walls;
 
@@ -412,41 +412,14 @@ impl Engine {
                 ),
             )
         })?;
-        let d = Domain::of(&self.model);
-        let ioi = &self.index_of_id;
-        let ci = ioi[cap.centre_id as usize] as usize;
-        let (cx, cy) = (self.st.x[ci], self.st.y[ci]);
-        let (mut rx, mut ry) = (Vec::new(), Vec::new());
-        for &id in &cap.bead_ids {
-            let k = ioi[id as usize] as usize;
-            rx.push(cx + d.image_x(self.st.x[k] - cx));
-            ry.push(cy + d.image_y(self.st.y[k] - cy));
-        }
-        let lo = (
-            rx.iter().copied().fold(f64::INFINITY, f64::min),
-            ry.iter().copied().fold(f64::INFINITY, f64::min),
-        );
-        let hi = (
-            rx.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-            ry.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-        );
-        let mut ids: Vec<u32> = (0..self.st.len())
-            .filter(|&i| {
-                if self.beads.is_ring_bead_of(self.st.id[i], c) {
-                    return false;
-                }
-                let px = cx + d.image_x(self.st.x[i] - cx);
-                let py = cy + d.image_y(self.st.y[i] - cy);
-                px >= lo.0
-                    && px <= hi.0
-                    && py >= lo.1
-                    && py <= hi.1
-                    && bounce::inside(&rx, &ry, px, py)
-            })
-            .map(|i| self.st.id[i])
-            .collect();
-        ids.sort_unstable();
-        Ok(ids)
+        Ok(membranes::particles_inside(
+            cap,
+            c,
+            Domain::of(&self.model),
+            &self.st,
+            &self.index_of_id,
+            &self.beads,
+        ))
     }
 
     /// Bins particles, gathers the cell-ordered working copies with predicted velocities
@@ -501,29 +474,11 @@ impl Engine {
             sorted,
             &mut self.work,
         );
-        let Work {
-            x,
-            y,
-            fx: afx,
-            fy: afy,
-            ..
-        } = &mut self.work;
+        let Work { x, y, fx, fy, .. } = &mut self.work;
         for cap in &m.capsules {
             let c = sorted(cap.centre_id);
             let beads: Vec<usize> = cap.bead_ids.iter().map(|&id| sorted(id)).collect();
-            let (cx, cy) = (x[c], y[c]);
-            let xs: Vec<f64> = beads.iter().map(|&k| x[k]).collect();
-            let ys: Vec<f64> = beads.iter().map(|&k| y[k]).collect();
-            let xs = membranes::unwrap_x(cx, &xs, m.lx);
-            let (mut bfx, mut bfy) = (vec![0.0; beads.len()], vec![0.0; beads.len()]);
-            let (fcx, fcy) =
-                membranes::add_forces(cap, m.kbt, cx, cy, &xs, &ys, &mut bfx, &mut bfy);
-            for (b, &k) in beads.iter().enumerate() {
-                afx[k] += bfx[b];
-                afy[k] += bfy[b];
-            }
-            afx[c] += fcx;
-            afy[c] += fcy;
+            membranes::add_capsule_forces(cap, m.kbt, m.lx, c, &beads, x, y, fx, fy);
         }
         virial
     }
@@ -543,92 +498,19 @@ impl Engine {
         (fx, fy, tq)
     }
 
-    /// The test oracle: the same pair forces by an O(N²) search over all pairs (minimum image),
-    /// plus walls and body force; master order.
+    /// The test oracle (`oracle.rs`): the same forces by an O(N²) search over all pairs
+    /// (minimum image), plus walls, body force and membranes; master order.
     pub fn evaluate_forces_bruteforce(&self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-        let st = &self.st;
-        let m = &self.model;
-        let domain = Domain::of(m);
-        let n = st.len();
-        let (mut fx, mut fy, mut tq) = (
-            vec![m.body_force[0]; n],
-            vec![m.body_force[1]; n],
-            vec![0.0; n],
-        );
-        let spin = |i: usize| if m.spin { st.spin[i] } else { 0.0 };
-        for i in 0..n {
-            for j in i + 1..n {
-                let dx = domain.image_x(st.x[i] - st.x[j]);
-                let dy = domain.image_y(st.y[i] - st.y[j]);
-                let p = &self.params[st.kind[i] as usize * self.nk + st.kind[j] as usize];
-                let r2 = dx * dx + dy * dy;
-                if r2 >= p.r_cut * p.r_cut || r2 == 0.0 {
-                    continue;
-                }
-                let (xi1, xi2) = rng::pair_noise(m.seed, m.noise, self.step, st.id[i], st.id[j]);
-                let f = fdpd_pair::<true>(
-                    p,
-                    dx,
-                    dy,
-                    r2.sqrt(),
-                    st.vx[i] - st.vx[j],
-                    st.vy[i] - st.vy[j],
-                    0.5 * (spin(i) + spin(j)),
-                    xi1,
-                    xi2,
-                    self.beads.conservative_factor(m, st.id[i], st.id[j]),
-                );
-                fx[i] += f.fx;
-                fy[i] += f.fy;
-                fx[j] -= f.fx;
-                fy[j] -= f.fy;
-                tq[i] += f.torque;
-                tq[j] += f.torque;
-            }
-            self.walls.for_each_nearest(st.x[i], st.y[i], |near| {
-                let h = near.signed;
-                if h > 0.0 && h < self.wall.r_cut {
-                    let (xi1, xi2) =
-                        rng::wall_noise(m.seed, m.noise, self.step, st.id[i], near.polyline);
-                    let u = m.polylines[near.polyline as usize].velocity;
-                    let f = wall_force(
-                        &self.wall,
-                        st.x[i] - near.wx,
-                        st.y[i] - near.wy,
-                        h,
-                        st.vx[i] - u[0],
-                        st.vy[i] - u[1],
-                        spin(i),
-                        xi1,
-                        xi2,
-                    );
-                    fx[i] += f.fx;
-                    fy[i] += f.fy;
-                    tq[i] += f.torque;
-                }
-            });
-        }
-        for cap in &m.capsules {
-            let c = self.index_of_id[cap.centre_id as usize] as usize;
-            let beads: Vec<usize> = cap
-                .bead_ids
-                .iter()
-                .map(|&id| self.index_of_id[id as usize] as usize)
-                .collect();
-            let xs: Vec<f64> = beads.iter().map(|&k| st.x[k]).collect();
-            let ys: Vec<f64> = beads.iter().map(|&k| st.y[k]).collect();
-            let xs = membranes::unwrap_x(st.x[c], &xs, m.lx);
-            let (mut bfx, mut bfy) = (vec![0.0; beads.len()], vec![0.0; beads.len()]);
-            let (fcx, fcy) =
-                membranes::add_forces(cap, m.kbt, st.x[c], st.y[c], &xs, &ys, &mut bfx, &mut bfy);
-            for (b, &k) in beads.iter().enumerate() {
-                fx[k] += bfx[b];
-                fy[k] += bfy[b];
-            }
-            fx[c] += fcx;
-            fy[c] += fcy;
-        }
-        (fx, fy, tq)
+        oracle::forces(&oracle::System {
+            model: &self.model,
+            state: &self.st,
+            params: &self.params,
+            wall: &self.wall,
+            walls: &self.walls,
+            beads: &self.beads,
+            index_of_id: &self.index_of_id,
+            step: self.step,
+        })
     }
 
     /// Signed distances of a point to every wall polyline (positive in the fluid).

@@ -30,6 +30,7 @@ pub mod membranes;
 pub mod model;
 mod neighbors;
 pub mod observe;
+mod oracle;
 pub mod pairs;
 mod parallel;
 pub mod rng;

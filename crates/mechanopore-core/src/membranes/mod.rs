@@ -21,7 +21,9 @@ pub mod bounce;
 
 use serde::{Deserialize, Serialize};
 
+use crate::domain::Domain;
 use crate::error::{invalid_model, Result};
+use crate::state::State;
 
 /// Whether fluid may cross the membrane (physics.md §5.5).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize, Serialize)]
@@ -189,6 +191,76 @@ pub fn add_forces(
         bending::add_forces(kbt * c.bending_constant, x, y, fx, fy);
     }
     (fcx, fcy)
+}
+
+/// Adds the elastic forces of capsule `cap` to `fx`, `fy`: `c` and `beads` are the indices of
+/// its centre and ring beads in `x`, `y`; the ring is unwrapped about the centre (period `lx`).
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn add_capsule_forces(
+    cap: &CapsuleModel,
+    kbt: f64,
+    lx: f64,
+    c: usize,
+    beads: &[usize],
+    x: &[f64],
+    y: &[f64],
+    fx: &mut [f64],
+    fy: &mut [f64],
+) {
+    let (cx, cy) = (x[c], y[c]);
+    let xs: Vec<f64> = beads.iter().map(|&k| x[k]).collect();
+    let ys: Vec<f64> = beads.iter().map(|&k| y[k]).collect();
+    let xs = unwrap_x(cx, &xs, lx);
+    let (mut bfx, mut bfy) = (vec![0.0; beads.len()], vec![0.0; beads.len()]);
+    let (fcx, fcy) = add_forces(cap, kbt, cx, cy, &xs, &ys, &mut bfx, &mut bfy);
+    for (b, &k) in beads.iter().enumerate() {
+        fx[k] += bfx[b];
+        fy[k] += bfy[b];
+    }
+    fx[c] += fcx;
+    fy[c] += fcy;
+}
+
+/// Identifiers of the particles (other than its own ring beads) inside the ring of capsule `c`
+/// (point in polygon, the ring unwrapped about its centre bead), in identifier order.
+pub(crate) fn particles_inside(
+    cap: &CapsuleModel,
+    c: usize,
+    d: Domain,
+    st: &State,
+    index_of_id: &[u32],
+    beads: &beads::Beads,
+) -> Vec<u32> {
+    let ioi = index_of_id;
+    let ci = ioi[cap.centre_id as usize] as usize;
+    let (cx, cy) = (st.x[ci], st.y[ci]);
+    let (mut rx, mut ry) = (Vec::new(), Vec::new());
+    for &id in &cap.bead_ids {
+        let k = ioi[id as usize] as usize;
+        rx.push(cx + d.image_x(st.x[k] - cx));
+        ry.push(cy + d.image_y(st.y[k] - cy));
+    }
+    let lo = (
+        rx.iter().copied().fold(f64::INFINITY, f64::min),
+        ry.iter().copied().fold(f64::INFINITY, f64::min),
+    );
+    let hi = (
+        rx.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        ry.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+    );
+    let mut ids: Vec<u32> = (0..st.len())
+        .filter(|&i| {
+            if beads.is_ring_bead_of(st.id[i], c) {
+                return false;
+            }
+            let px = cx + d.image_x(st.x[i] - cx);
+            let py = cy + d.image_y(st.y[i] - cy);
+            px >= lo.0 && px <= hi.0 && py >= lo.1 && py <= hi.1 && bounce::inside(&rx, &ry, px, py)
+        })
+        .map(|i| st.id[i])
+        .collect();
+    ids.sort_unstable();
+    ids
 }
 
 #[cfg(test)]
