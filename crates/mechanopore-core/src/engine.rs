@@ -1,26 +1,18 @@
-//! The engine: `Engine::new(model, state)` → `run(n)` → `snapshot()`.
+//! The engine: `Engine::new(model, state)` → `run(n)` → `snapshot()`. It owns the state and the
+//! tables and orchestrates one step of the modified velocity-Verlet scheme (`integrate/`); the
+//! physics is in the modules it calls:
 //!
-//! One step of the modified velocity-Verlet scheme (Groot & Warren 1997; physics.md §3):
+//! 1. the drift (`integrate/drift.rs`) with the wall-crossing rule (`walls/crossing.rs`), then
+//!    the bounce-back of impermeable membranes (`membranes/bounce.rs`);
+//! 2. the forces at the predicted velocities (`integrate/predict.rs`): the cell list
+//!    (`neighbors/cells.rs`), its pair loop (`neighbors/traversal.rs`, evaluated by `pairs.rs`
+//!    with the kernel of `forces/fdpd.rs`), the long pairs (`neighbors/long.rs`), the membranes
+//!    (`membranes/`), the walls and the body force (`forces/wall.rs`);
+//! 3. the second half-kick (`integrate/kick.rs`), the periodic re-sort, the binned fields.
 //!
-//! ```text
-//! r ← r + Δt v + ½ Δt² F/m             (then x-periodicity and the wall-crossing rule, §4.5)
-//! ṽ = v + λ Δt F/m,   ω̃ = ω + λ Δt τ/I
-//! F', τ' = forces(r, ṽ, ω̃, noise of this step)
-//! v ← v + ½ Δt (F + F')/m,   ω ← ω + ½ Δt (τ + τ')/I
-//! ```
-//!
-//! Neighbours: a cell list rebuilt every step by a counting sort (cells at least the largest
-//! cutoff, x-major order). Pair forces are summed in a fixed order that does not depend on the
-//! thread count: the cell columns are cut into an even number of strips (fixed by the box, not by
-//! the threads); a strip writes only to its own cells and the first column of the next strip, so
-//! even strips run in parallel, then odd strips. Results are bitwise equal on any thread count.
-//!
-//! Within a cell, the half stencil is walked as at most a few contiguous j ranges (cells that
-//! follow each other in the cell order and share a periodic shift are merged); with AVX2 the
-//! ranges are scanned four candidates at a time and the accepted pairs compacted branch-free into
-//! a batch, whose noise and forces `pairs` evaluates in SIMD. The scalar path (no AVX2) visits the
-//! same pairs in the same order and computes the same IEEE operations, so trajectories do not
-//! depend on the CPU.
+//! Every sum is taken in an order that does not depend on the thread count (`parallel.rs`), so
+//! trajectories are bitwise equal on any number of threads. `oracle.rs` computes the same
+//! forces by brute force for the tests.
 
 use crate::domain::Domain;
 use crate::error::{invalid_model, invalid_state, Result};
