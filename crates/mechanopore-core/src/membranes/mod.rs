@@ -2,22 +2,28 @@
 //! Topology and reference state are inert data (`CapsuleModel`); the elastic terms act on them:
 //!
 //! ```text
-//! E_s = kBT (ks/2) Σ_b ((l_b − l0)/l0)²          ring springs, bond b = k → k+1 (mod Nc)
-//! E_r = kBT (kR/2) Σ_k ((d_k − R0)/R0)²          radial springs, d_k = |r_k − r_centre|   [C]
-//! E_A = n_A kBT (kA/2) ((A − A0)/A0)²            area of the bead polygon (shoelace)   [C: n_A]
-//! ∂A/∂x_k = ½ (y_{k+1} − y_{k−1}),  ∂A/∂y_k = ½ (x_{k−1} − x_{k+1})
-//! E_b = kBT k_b Σ_i (1 − cos(θ_i − θ0))           bending (beyond the paper, `bending.rs`)
+//! E_s = kBT (ks/2) Σ_b ((l_b − l0)/l0)²     ring springs, bond b = k → k+1 (mod Nc)   `springs.rs`
+//! E_r = kBT (kR/2) Σ_k ((d_k − R0)/R0)²     radial springs, d_k = |r_k − r_centre| [C]  `radial.rs`
+//! E_A = n_A kBT (kA/2) ((A − A0)/A0)²       area of the bead polygon (shoelace) [C: n_A] `area.rs`
+//! E_b = kBT k_b Σ_i (1 − cos(θ_i − θ0))      bending (beyond the paper)               `bending.rs`
 //! ```
 //!
 //! All four are conservative: no torque and no thermostat. Coordinates are unwrapped relative to
-//! the centre bead (minimum image in x), so a capsule may straddle the periodic seam.
+//! the centre bead (minimum image in x), so a capsule may straddle the periodic seam. Each term's
+//! file has its equations and functions; [`energy`] and [`add_forces`] add them up.
 //!
 //! An impermeable membrane (`Membrane::Impermeable`) also reflects every fluid particle whose
-//! drift would cross a segment between two adjacent beads (`bounce.rs`).
+//! drift would cross a segment between two adjacent beads (`bounce.rs`). Which particle is which
+//! bead is `beads.rs`.
 
+pub mod area;
 pub(crate) mod beads;
 pub mod bending;
 pub mod bounce;
+pub mod radial;
+pub mod springs;
+
+pub use area::area;
 
 use serde::{Deserialize, Serialize};
 
@@ -115,38 +121,21 @@ pub fn unwrap_x(cx: f64, xs: &[f64], lx: f64) -> Vec<f64> {
         .collect()
 }
 
-/// Polygon area (shoelace, positive for counter-clockwise).
-pub fn area(x: &[f64], y: &[f64]) -> f64 {
-    let n = x.len();
-    let mut a = 0.0;
-    for k in 0..n {
-        let k1 = (k + 1) % n;
-        a += x[k] * y[k1] - x[k1] * y[k];
-    }
-    0.5 * a
-}
-
 /// Elastic energy of one capsule (kBT units folded in), from unwrapped coordinates.
 pub fn energy(c: &CapsuleModel, kbt: f64, cx: f64, cy: f64, x: &[f64], y: &[f64]) -> f64 {
-    let n = x.len();
-    let (mut es, mut er) = (0.0, 0.0);
-    for k in 0..n {
-        let k1 = (k + 1) % n;
-        let l = ((x[k1] - x[k]).powi(2) + (y[k1] - y[k]).powi(2)).sqrt();
-        es += ((l - c.spring_rest) / c.spring_rest).powi(2);
-        let d = ((x[k] - cx).powi(2) + (y[k] - cy).powi(2)).sqrt();
-        er += ((d - c.radial_rest) / c.radial_rest).powi(2);
-    }
-    let a = area(x, y);
+    let es = springs::strain_sum(c.spring_rest, x, y);
+    let er = radial::strain_sum(c.radial_rest, cx, cy, x, y);
     0.5 * kbt
         * (c.spring_constant * es
             + c.radial_constant * er
-            + c.area_terms * c.area_constant * ((a - c.area_ref) / c.area_ref).powi(2))
+            + c.area_terms * c.area_constant * area::strain2(c.area_ref, x, y))
         + bending::energy(kbt * c.bending_constant, x, y)
 }
 
 /// Elastic forces on the beads (fx, fy) and on the centre (returned), from unwrapped coordinates;
-/// added to `fx`, `fy`. Exactly −∇E of [`energy`].
+/// added to `fx`, `fy`. Exactly −∇E of [`energy`]. The ring and radial springs share one loop
+/// over the beads: a bead's force sums its terms in that order (bond k−1, bond k, radial k),
+/// which the trajectory fingerprints pin, so they are not two loops.
 #[allow(clippy::too_many_arguments)]
 pub fn add_forces(
     c: &CapsuleModel,
@@ -159,33 +148,25 @@ pub fn add_forces(
     fy: &mut [f64],
 ) -> (f64, f64) {
     let n = x.len();
-    let ks = kbt * c.spring_constant / (c.spring_rest * c.spring_rest);
-    let kr = kbt * c.radial_constant / (c.radial_rest * c.radial_rest);
+    let ks = springs::stiffness(kbt, c.spring_constant, c.spring_rest);
+    let kr = radial::stiffness(kbt, c.radial_constant, c.radial_rest);
     let (mut fcx, mut fcy) = (0.0, 0.0);
     for k in 0..n {
         let k1 = (k + 1) % n;
         let (dx, dy) = (x[k1] - x[k], y[k1] - y[k]);
-        let l = (dx * dx + dy * dy).sqrt();
-        let s = ks * (l - c.spring_rest) / l;
+        let s = springs::tension(ks, c.spring_rest, dx, dy);
         fx[k] += s * dx;
         fy[k] += s * dy;
         fx[k1] -= s * dx;
         fy[k1] -= s * dy;
         let (rx, ry) = (x[k] - cx, y[k] - cy);
-        let d = (rx * rx + ry * ry).sqrt();
-        let t = -kr * (d - c.radial_rest) / d;
+        let t = radial::pull(kr, c.radial_rest, rx, ry);
         fx[k] += t * rx;
         fy[k] += t * ry;
         fcx -= t * rx;
         fcy -= t * ry;
     }
-    let a = area(x, y);
-    let g = -c.area_terms * kbt * c.area_constant * (a - c.area_ref) / (c.area_ref * c.area_ref);
-    for k in 0..n {
-        let (kp, km) = ((k + 1) % n, (k + n - 1) % n);
-        fx[k] += g * 0.5 * (y[kp] - y[km]);
-        fy[k] += g * 0.5 * (x[km] - x[kp]);
-    }
+    area::add_forces(c, kbt, x, y, fx, fy);
     // skipped at k_b = 0 so that the paper's model keeps its bits (adding +0.0 turns −0.0 to +0.0)
     if c.bending_constant > 0.0 {
         bending::add_forces(kbt * c.bending_constant, x, y, fx, fy);
