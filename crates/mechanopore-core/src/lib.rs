@@ -12,14 +12,27 @@
 //! mass, energy such that kBT = 0.1. 2D conventions: a × b = a_x b_y − a_y b_x is a scalar;
 //! r × (ω ẑ) = ω (r_y, −r_x); e⊥ = (−e_y, e_x).
 //!
-//! Lint policy: `needless_range_loop` is allowed crate-wide (see below).
-//! Further: `unsafe` is confined to `engine.rs` and `pairs.rs`: disjoint index ranges written from
-//! parallel tasks (each use states why it is disjoint); clippy's `too_many_arguments` is allowed on
-//! the force kernels, which take a pair's scalars by value so they inline into the loops.
+//! Layout, by physical role: `engine.rs` orchestrates a step; `integrate/` (drift, predictor,
+//! kick), `neighbors/` (cell list, pair loop, long pairs), `forces/` (FDPD and wall kernels),
+//! `pairs.rs` (the batched, SIMD evaluation of the cell list's pairs), `walls/` (geometry, the
+//! crossing rule), `membranes/` (one file per elastic term, the bead table, the bounce-back),
+//! `domain.rs` (minimum image, wrapping), `parallel.rs` (pool, chunks, strips), `rng.rs` (every
+//! random stream), `oracle.rs` (the brute-force reference of the tests).
+//!
+//! Lint policy: `needless_range_loop` is allowed crate-wide (see below). `unsafe` is denied
+//! crate-wide and allowed only on the modules that write disjoint index ranges from parallel
+//! tasks through `parallel::SyncPtr` or run an AVX2 path: `parallel.rs`, `neighbors/cells.rs`
+//! (binning), `neighbors/traversal.rs` (the strips' scatter and the AVX2 candidate scan),
+//! `integrate/predict.rs`, `integrate/drift.rs`, `integrate/kick.rs` and `forces/wall.rs` (the
+//! per-chunk writes) and `pairs.rs` (the AVX2 kernel). Each use states why its indices are
+//! disjoint or why the CPU has the feature. clippy's `too_many_arguments` is allowed on the force
+//! kernels, which take a pair's scalars by value so they inline into the loops.
 
 // Index loops over several structure-of-arrays vectors at once read clearer than zipped
 // iterators and compile to the same vector code.
 #![allow(clippy::needless_range_loop)]
+// `unsafe` only where the lint policy above allows it (`#[allow(unsafe_code)]` on those modules).
+#![deny(unsafe_code)]
 
 pub mod domain;
 pub mod engine;
@@ -31,7 +44,9 @@ pub mod model;
 mod neighbors;
 pub mod observe;
 mod oracle;
+#[allow(unsafe_code)]
 pub mod pairs;
+#[allow(unsafe_code)]
 mod parallel;
 pub mod rng;
 pub mod state;

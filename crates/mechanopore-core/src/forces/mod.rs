@@ -6,6 +6,7 @@
 //! `oracle.rs`.
 
 pub mod fdpd;
+#[allow(unsafe_code)]
 pub mod wall;
 
 pub use fdpd::{fdpd_pair, PairParams};

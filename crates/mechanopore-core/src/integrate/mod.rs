@@ -11,8 +11,11 @@
 //! `drift.rs` is the first line, `predict.rs` the second, `kick.rs` the last; the engine runs the
 //! forces between them.
 
+#[allow(unsafe_code)]
 pub(crate) mod drift;
+#[allow(unsafe_code)]
 pub(crate) mod kick;
+#[allow(unsafe_code)]
 pub(crate) mod predict;
 
 use crate::parallel::SyncPtr;

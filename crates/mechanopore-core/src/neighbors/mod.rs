@@ -9,7 +9,9 @@
 //! count. Kind pairs with a cutoff beyond the cell (capsule–capsule) are masked in the cell loop
 //! and searched directly over their few particles (`long.rs`).
 
+#[allow(unsafe_code)]
 pub(crate) mod cells;
 pub(crate) mod long;
+#[allow(unsafe_code)]
 pub(crate) mod traversal;
 pub(crate) mod work;
