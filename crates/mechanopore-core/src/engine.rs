@@ -19,7 +19,7 @@ use crate::error::{invalid_model, invalid_state, Result};
 use crate::forces::wall::WallCtx;
 use crate::forces::{PairParams, WallParams};
 use crate::integrate::drift::Drift;
-use crate::integrate::kick::{store_forces, Kick};
+use crate::integrate::kick::{master_order, store_forces, Kick};
 use crate::integrate::predict::predict;
 use crate::membranes::beads::Beads;
 use crate::membranes::{self, bounce, Membrane};
@@ -479,15 +479,7 @@ impl Engine {
     /// of the current step, through the cell list; master order. The state is not changed.
     pub fn evaluate_forces(&mut self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         self.compute_forces(0.0);
-        let n = self.st.len();
-        let (mut fx, mut fy, mut tq) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-        for k in 0..n {
-            let i = self.cells.order[k] as usize;
-            fx[i] = self.work.fx[k];
-            fy[i] = self.work.fy[k];
-            tq[i] = self.work.tq[k];
-        }
-        (fx, fy, tq)
+        master_order(&self.cells.order, &self.work)
     }
 
     /// The test oracle (`oracle.rs`): the same forces by an O(N²) search over all pairs

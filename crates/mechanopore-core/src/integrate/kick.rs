@@ -66,3 +66,16 @@ pub(crate) fn store_forces(st: &mut State, order: &[u32], w: &Work, spin_on: boo
         st.torque[i] = if spin_on { w.tq[k] } else { 0.0 };
     }
 }
+
+/// The forces and torques `w` (cell order) in master order.
+pub(crate) fn master_order(order: &[u32], w: &Work) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    let n = order.len();
+    let (mut fx, mut fy, mut tq) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
+    for k in 0..n {
+        let i = order[k] as usize;
+        fx[i] = w.fx[k];
+        fy[i] = w.fy[k];
+        tq[i] = w.tq[k];
+    }
+    (fx, fy, tq)
+}
