@@ -1,4 +1,4 @@
-//! Radial springs from each ring bead to the centre bead (physics.md §5.2, [C]), at distance
+//! Radial springs from each ring bead to the centre bead (physics.md §5.2, \[C\]), at distance
 //! d_k = |r_k − r_centre|:
 //!
 //! ```text
