@@ -1,515 +1,38 @@
-//! The engine: `Engine::new(model, state)` → `run(n)` → `snapshot()`.
+//! The engine: `Engine::new(model, state)` → `run(n)` → `snapshot()`. It owns the state and the
+//! tables and orchestrates one step of the modified velocity-Verlet scheme (`integrate/`); the
+//! physics is in the modules it calls:
 //!
-//! One step of the modified velocity-Verlet scheme (Groot & Warren 1997; physics.md §3):
+//! 1. the drift (`integrate/drift.rs`) with the wall-crossing rule (`walls/crossing.rs`), then
+//!    the bounce-back of impermeable membranes (`membranes/bounce.rs`);
+//! 2. the forces at the predicted velocities (`integrate/predict.rs`): the cell list
+//!    (`neighbors/cells.rs`), its pair loop (`neighbors/traversal.rs`, evaluated by `pairs.rs`
+//!    with the kernel of `forces/fdpd.rs`), the long pairs (`neighbors/long.rs`), the membranes
+//!    (`membranes/`), the walls and the body force (`forces/wall.rs`);
+//! 3. the second half-kick (`integrate/kick.rs`), the periodic re-sort, the binned fields.
 //!
-//! ```text
-//! r ← r + Δt v + ½ Δt² F/m             (then x-periodicity and the wall-crossing rule, §4.5)
-//! ṽ = v + λ Δt F/m,   ω̃ = ω + λ Δt τ/I
-//! F', τ' = forces(r, ṽ, ω̃, noise of this step)
-//! v ← v + ½ Δt (F + F')/m,   ω ← ω + ½ Δt (τ + τ')/I
-//! ```
-//!
-//! Neighbours: a cell list rebuilt every step by a counting sort (cells at least the largest
-//! cutoff, x-major order). Pair forces are summed in a fixed order that does not depend on the
-//! thread count: the cell columns are cut into an even number of strips (fixed by the box, not by
-//! the threads); a strip writes only to its own cells and the first column of the next strip, so
-//! even strips run in parallel, then odd strips. Results are bitwise equal on any thread count.
-//!
-//! Within a cell, the half stencil is walked as at most a few contiguous j ranges (cells that
-//! follow each other in the cell order and share a periodic shift are merged); with AVX2 the
-//! ranges are scanned four candidates at a time and the accepted pairs compacted branch-free into
-//! a batch, whose noise and forces `pairs` evaluates in SIMD. The scalar path (no AVX2) visits the
-//! same pairs in the same order and computes the same IEEE operations, so trajectories do not
-//! depend on the CPU.
-
-use rayon::prelude::*;
+//! Every sum is taken in an order that does not depend on the thread count (`parallel.rs`), so
+//! trajectories are bitwise equal on any number of threads. `oracle.rs` computes the same
+//! forces by brute force for the tests.
 
 use crate::domain::Domain;
-use crate::error::{invalid_model, invalid_state, Error, Result};
-use crate::forces::{fdpd_pair, wall_force, PairParams, WallParams};
+use crate::error::{invalid_model, invalid_state, Result};
+use crate::forces::wall::WallCtx;
+use crate::forces::{PairParams, WallParams};
+use crate::integrate::drift::Drift;
+use crate::integrate::kick::{master_order, store_forces, Kick};
+use crate::integrate::predict::predict;
+use crate::membranes::beads::Beads;
 use crate::membranes::{self, bounce, Membrane};
-use crate::model::{LateralWeight, Model};
+use crate::model::Model;
+use crate::neighbors::cells::CellList;
+use crate::neighbors::long::{grid_table, LongPairs};
+use crate::neighbors::traversal::{add_pair_forces, PairSetup};
+use crate::neighbors::work::Work;
 use crate::observe::{self, Fields, Thermo};
-use crate::pairs::{self, PairBatch, PairEnv, PairOut, BATCH};
-use crate::rng::{self, Noise, Stream};
+use crate::oracle;
+use crate::parallel::Pool;
 use crate::state::State;
 use crate::walls::Walls;
-
-/// A raw pointer that may cross threads. Every use writes indices that the strip/chunk
-/// partition makes disjoint between the tasks that run at the same time.
-#[derive(Clone, Copy)]
-struct SyncPtr<T>(*mut T);
-unsafe impl<T> Send for SyncPtr<T> {}
-unsafe impl<T> Sync for SyncPtr<T> {}
-impl<T> SyncPtr<T> {
-    /// # Safety
-    /// `i` is in bounds and no other task touches index `i` concurrently.
-    #[inline(always)]
-    unsafe fn at(self, i: usize) -> *mut T {
-        self.0.add(i)
-    }
-}
-
-const CHUNK: usize = 4096;
-
-/// The cell grid of the neighbour search.
-#[derive(Debug, Clone, Copy)]
-struct Grid {
-    ncx: usize,
-    ncy: usize,
-    inv_csx: f64,
-    inv_csy: f64,
-}
-
-impl Grid {
-    #[inline(always)]
-    fn cell(&self, x: f64, y: f64) -> usize {
-        let cx = ((x * self.inv_csx) as isize).clamp(0, self.ncx as isize - 1) as usize;
-        let cy = ((y * self.inv_csy) as isize).clamp(0, self.ncy as isize - 1) as usize;
-        cx * self.ncy + cy
-    }
-}
-
-/// Working copies of the particles in cell order (velocities are the predicted ṽ, ω̃).
-#[derive(Debug, Default, Clone)]
-struct Work {
-    x: Vec<f64>,
-    y: Vec<f64>,
-    vx: Vec<f64>,
-    vy: Vec<f64>,
-    spin: Vec<f64>,
-    fx: Vec<f64>,
-    fy: Vec<f64>,
-    tq: Vec<f64>,
-    id: Vec<u32>,
-    kind: Vec<u8>,
-}
-
-impl Work {
-    fn resize(&mut self, n: usize) {
-        for v in [
-            &mut self.x,
-            &mut self.y,
-            &mut self.vx,
-            &mut self.vy,
-            &mut self.spin,
-            &mut self.fx,
-            &mut self.fy,
-            &mut self.tq,
-        ] {
-            v.resize(n, 0.0);
-        }
-        self.id.resize(n, 0);
-        self.kind.resize(n, 0);
-        // x and y carry LANES padding entries so that the vector scan may load whole registers
-        // past the last particle (the padded lanes are masked off).
-        self.x.resize(n + LANES, 0.0);
-        self.y.resize(n + LANES, 0.0);
-    }
-}
-
-/// Doubles per vector register in the candidate scan.
-const LANES: usize = 4;
-
-/// For a 4-bit lane mask, the 32-bit lane indices that move the selected 64-bit lanes to the
-/// front in order (`COMPRESS64`) or the selected 32-bit lanes 0..4 (`COMPRESS32`).
-const COMPRESS64: [[u32; 8]; 16] = compress_table(true);
-const COMPRESS32: [[u32; 8]; 16] = compress_table(false);
-
-const fn compress_table(wide: bool) -> [[u32; 8]; 16] {
-    let mut t = [[0u32; 8]; 16];
-    let mut m = 0;
-    while m < 16 {
-        let mut k = 0;
-        let mut lane = 0;
-        while lane < 4 {
-            if m & (1 << lane) != 0 {
-                if wide {
-                    t[m][2 * k] = 2 * lane as u32;
-                    t[m][2 * k + 1] = 2 * lane as u32 + 1;
-                } else {
-                    t[m][k] = lane as u32;
-                }
-                k += 1;
-            }
-            lane += 1;
-        }
-        m += 1;
-    }
-    t
-}
-
-/// Read-only context of the pair loop.
-struct PairCtx<'a> {
-    grid: Grid,
-    lx: f64,
-    ly: f64,
-    periodic_y: bool,
-    cell_start: &'a [u32],
-    w: &'a Work,
-    params: &'a [PairParams],
-    nk: usize,
-    r2_max: f64,
-    seed: u32,
-    step: u64,
-    noise: Noise,
-    simd: bool,
-}
-
-struct Out {
-    fx: SyncPtr<f64>,
-    fy: SyncPtr<f64>,
-    tq: SyncPtr<f64>,
-}
-
-struct Batch {
-    i: [u32; BATCH],
-    j: [u32; BATCH],
-    p: PairBatch,
-    out: PairOut,
-}
-
-impl<'a> PairCtx<'a> {
-    /// Evaluates the batched pairs (noise and kernel in `pairs`, SIMD where the CPU allows),
-    /// then the scatter in lane order.
-    #[inline(always)]
-    fn flush<const T: bool>(&self, b: &mut Batch, out: &Out, virial: &mut f64) {
-        let w = self.w;
-        let n = b.p.n;
-        for l in 0..n {
-            let (i, j) = (b.i[l] as usize, b.j[l] as usize);
-            let (a, c) = (w.id[i], w.id[j]);
-            b.p.id_lo[l] = a.min(c);
-            b.p.id_hi[l] = a.max(c);
-            b.p.kp[l] = (w.kind[i] as usize * self.nk + w.kind[j] as usize) as u32;
-            b.p.dvx[l] = w.vx[i] - w.vx[j];
-            b.p.dvy[l] = w.vy[i] - w.vy[j];
-            b.p.wbar[l] = 0.5 * (w.spin[i] + w.spin[j]);
-        }
-        let env = PairEnv {
-            params: self.params,
-            seed: self.seed,
-            step: self.step,
-            noise: self.noise,
-        };
-        pairs::evaluate::<T>(&env, &b.p, &mut b.out, self.simd);
-        let f = &b.out;
-        for l in 0..n {
-            let (i, j) = (b.i[l] as usize, b.j[l] as usize);
-            *virial += f.vir[l];
-            // SAFETY: i and j lie in cells owned by the running strip (see module docs).
-            unsafe {
-                *out.fx.at(i) += f.fx[l];
-                *out.fy.at(i) += f.fy[l];
-                *out.fx.at(j) -= f.fx[l];
-                *out.fy.at(j) -= f.fy[l];
-                if T {
-                    *out.tq.at(i) += f.tq[l];
-                    *out.tq.at(j) += f.tq[l];
-                }
-            }
-        }
-        b.p.n = 0;
-    }
-
-    /// Appends the pair when it is within the largest cutoff (branch-free compaction).
-    #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn push<const T: bool>(
-        &self,
-        b: &mut Batch,
-        out: &Out,
-        virial: &mut f64,
-        i: usize,
-        j: usize,
-        dx: f64,
-        dy: f64,
-    ) {
-        let r2 = dx * dx + dy * dy;
-        let l = b.p.n;
-        b.i[l] = i as u32;
-        b.j[l] = j as u32;
-        b.p.dx[l] = dx;
-        b.p.dy[l] = dy;
-        b.p.r2[l] = r2;
-        b.p.n += (r2 < self.r2_max && r2 > 0.0) as usize;
-        if b.p.n == BATCH {
-            self.flush::<T>(b, out, virial);
-        }
-    }
-
-    /// Pushes the pairs (i, j), j in [t0, t1), with r_ij = (r_i − (sx, sy)) − r_j, in j order.
-    #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
-    fn scan<const T: bool>(
-        &self,
-        b: &mut Batch,
-        out: &Out,
-        virial: &mut f64,
-        i: usize,
-        t0: usize,
-        t1: usize,
-        sx: f64,
-        sy: f64,
-    ) {
-        let w = self.w;
-        let (xi, yi) = (w.x[i] - sx, w.y[i] - sy);
-        #[cfg(target_arch = "x86_64")]
-        if self.simd {
-            // SAFETY: simd is set only when the CPU has AVX2; t1 <= n and x, y have LANES
-            // padding entries past n (Work::resize).
-            unsafe { self.scan_avx2::<T>(b, out, virial, i, t0, t1, xi, yi) };
-            return;
-        }
-        for j in t0..t1 {
-            self.push::<T>(b, out, virial, i, j, xi - w.x[j], yi - w.y[j]);
-        }
-    }
-
-    /// `scan` four candidates at a time: the same dx, dy, r2 and acceptance test per lane, the
-    /// accepted lanes pushed in j order (so the batch is exactly the scalar path's).
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    #[allow(clippy::too_many_arguments)]
-    unsafe fn scan_avx2<const T: bool>(
-        &self,
-        b: &mut Batch,
-        out: &Out,
-        virial: &mut f64,
-        i: usize,
-        t0: usize,
-        t1: usize,
-        xi: f64,
-        yi: f64,
-    ) {
-        use std::arch::x86_64::*;
-        let w = self.w;
-        let (vxi, vyi) = (_mm256_set1_pd(xi), _mm256_set1_pd(yi));
-        let r2max = _mm256_set1_pd(self.r2_max);
-        let zero = _mm256_setzero_pd();
-        let (px, py) = (w.x.as_ptr(), w.y.as_ptr());
-        let iv = _mm_set1_epi32(i as i32);
-        let mut j = t0;
-        while j < t1 {
-            // SAFETY: j < t1 <= n, and x, y hold n + LANES entries.
-            let dx = _mm256_sub_pd(vxi, _mm256_loadu_pd(px.add(j)));
-            let dy = _mm256_sub_pd(vyi, _mm256_loadu_pd(py.add(j)));
-            let r2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
-            let ok = _mm256_and_pd(
-                _mm256_cmp_pd::<_CMP_LT_OQ>(r2, r2max),
-                _mm256_cmp_pd::<_CMP_GT_OQ>(r2, zero),
-            );
-            let left = t1 - j;
-            let tail = if left >= LANES {
-                0xF
-            } else {
-                (1u32 << left) - 1
-            };
-            let bits = (_mm256_movemask_pd(ok) as u32 & tail) as usize;
-            // compress the accepted lanes to the front, in lane order, and append all four
-            // (the batch has room: it is flushed while fewer than LANES slots are left)
-            let perm64 = _mm256_loadu_si256(COMPRESS64[bits].as_ptr() as *const __m256i);
-            let perm32 = _mm256_loadu_si256(COMPRESS32[bits].as_ptr() as *const __m256i);
-            let l = b.p.n;
-            // SAFETY: l + LANES <= BATCH (flush below keeps it so); the stores stay in the arrays.
-            let st = |dst: *mut f64, v: __m256d| {
-                let v = _mm256_castsi256_pd(_mm256_permutevar8x32_epi32(
-                    _mm256_castpd_si256(v),
-                    perm64,
-                ));
-                _mm256_storeu_pd(dst, v);
-            };
-            st(b.p.dx.as_mut_ptr().add(l), dx);
-            st(b.p.dy.as_mut_ptr().add(l), dy);
-            st(b.p.r2.as_mut_ptr().add(l), r2);
-            let jv = _mm256_add_epi32(
-                _mm256_set1_epi32(j as i32),
-                _mm256_setr_epi32(0, 1, 2, 3, 0, 0, 0, 0),
-            );
-            let jc = _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(jv, perm32));
-            _mm_storeu_si128(b.j.as_mut_ptr().add(l) as *mut __m128i, jc);
-            _mm_storeu_si128(b.i.as_mut_ptr().add(l) as *mut __m128i, iv);
-            b.p.n = l + bits.count_ones() as usize;
-            if b.p.n > BATCH - LANES {
-                self.flush::<T>(b, out, virial);
-            }
-            j += LANES;
-        }
-    }
-
-    /// All pairs whose first particle lies in columns [c0, c1); returns Σ r·F^C.
-    fn strip<const T: bool>(&self, c0: usize, c1: usize, out: &Out) -> f64 {
-        let g = self.grid;
-        let mut virial = 0.0;
-        let mut b = Batch {
-            i: [0; BATCH],
-            j: [0; BATCH],
-            p: PairBatch::default(),
-            out: PairOut::default(),
-        };
-        for cx in c0..c1 {
-            let (cxn, sxn) = if cx + 1 == g.ncx {
-                (0, self.lx)
-            } else {
-                (cx + 1, 0.0)
-            };
-            for cy in 0..g.ncy {
-                let c = cx * g.ncy + cy;
-                let (s0, s1) = (self.cell_start[c] as usize, self.cell_start[c + 1] as usize);
-                if s0 == s1 {
-                    continue;
-                }
-                // half stencil: (cx, cy+1), (cx+1, cy-1), (cx+1, cy), (cx+1, cy+1), as j ranges
-                // with their shifts; neighbouring cells that are contiguous in the cell order
-                // and share a shift are merged into one range (fewer, longer scans)
-                let up = if cy + 1 < g.ncy {
-                    Some((cy + 1, 0.0))
-                } else if self.periodic_y {
-                    Some((0, self.ly))
-                } else {
-                    None
-                };
-                let down = if cy > 0 {
-                    Some((cy - 1, 0.0))
-                } else if self.periodic_y {
-                    Some((g.ncy - 1, -self.ly))
-                } else {
-                    None
-                };
-                let stencil = [
-                    up.map(|(y, sy)| (cx, y, 0.0, sy)),
-                    down.map(|(y, sy)| (cxn, y, sxn, sy)),
-                    Some((cxn, cy, sxn, 0.0)),
-                    up.map(|(y, sy)| (cxn, y, sxn, sy)),
-                ];
-                // segment 0 is the own cell from i + 1 (its start is set per i)
-                let mut segs = [(0usize, 0usize, 0.0f64, 0.0f64); 5];
-                segs[0] = (s0, s1, 0.0, 0.0);
-                let mut ns = 1;
-                for (ncx, ncy, sx, sy) in stencil.into_iter().flatten() {
-                    let n = ncx * g.ncy + ncy;
-                    let (t0, t1) = (self.cell_start[n] as usize, self.cell_start[n + 1] as usize);
-                    let last = &mut segs[ns - 1];
-                    if last.1 == t0 && last.2 == sx && last.3 == sy && n != c {
-                        last.1 = t1;
-                    } else {
-                        segs[ns] = (t0, t1, sx, sy);
-                        ns += 1;
-                    }
-                }
-                for i in s0..s1 {
-                    segs[0].0 = i + 1;
-                    for &(t0, t1, sx, sy) in &segs[..ns] {
-                        if t0 < t1 {
-                            self.scan::<T>(&mut b, out, &mut virial, i, t0, t1, sx, sy);
-                        }
-                    }
-                }
-            }
-        }
-        self.flush::<T>(&mut b, out, &mut virial);
-        virial
-    }
-}
-
-/// The wall and body forces on one working particle.
-struct WallCtx<'a> {
-    walls: &'a Walls,
-    wall: WallParams,
-    /// Velocity of each polyline (its imaginary particles move with it).
-    velocity: Vec<[f64; 2]>,
-    has_walls: bool,
-    bf: [f64; 2],
-    seed: u32,
-    step: u64,
-    noise: Noise,
-}
-
-impl<'a> WallCtx<'a> {
-    fn new(walls: &'a Walls, wall: WallParams, model: &Model, step: u64) -> Self {
-        WallCtx {
-            walls,
-            wall,
-            velocity: model.polylines.iter().map(|p| p.velocity).collect(),
-            has_walls: !model.polylines.is_empty(),
-            bf: model.body_force,
-            seed: model.seed,
-            step,
-            noise: model.noise,
-        }
-    }
-
-    /// (fx, fy, torque) on working particle k: the body force plus one imaginary-particle force
-    /// per polyline within the wall cutoff; adds r·F^C of each to `virial`, in polyline order.
-    #[inline(always)]
-    fn force(&self, work: &Work, k: usize, virial: &mut f64) -> (f64, f64, f64) {
-        let (mut fx, mut fy, mut tq) = (self.bf[0], self.bf[1], 0.0);
-        if self.has_walls {
-            let (px, py) = (work.x[k], work.y[k]);
-            let (wall, step) = (&self.wall, self.step);
-            self.walls.for_each_nearest(px, py, |near| {
-                let h = near.signed;
-                if h > 0.0 && h < wall.r_cut {
-                    let ctr = [work.id[k], near.polyline, step as u32, (step >> 32) as u32];
-                    let words = rng::philox4x32_10(ctr, rng::key(self.seed, Stream::Wall));
-                    let (xi1, xi2) = rng::unit_pair(self.noise, words);
-                    // relative to the wall (x − 0 = x bitwise, so walls at rest keep their bits)
-                    let u = self.velocity[near.polyline as usize];
-                    let f = wall_force(
-                        wall,
-                        px - near.wx,
-                        py - near.wy,
-                        h,
-                        work.vx[k] - u[0],
-                        work.vy[k] - u[1],
-                        work.spin[k],
-                        xi1,
-                        xi2,
-                    );
-                    fx += f.fx;
-                    fy += f.fy;
-                    tq += f.torque;
-                    *virial += f.virial;
-                }
-            });
-        }
-        (fx, fy, tq)
-    }
-}
-
-/// The engine's worker threads. With one thread the work runs on the calling thread: handing it
-/// to a one-thread rayon pool costs two thread wake-ups per parallel region (about 6 % of a
-/// one-thread step, measured). Chunks are evaluated and collected in index order either way, so
-/// results do not depend on the thread count.
-struct Pool(Option<rayon::ThreadPool>);
-
-impl Pool {
-    fn new(threads: usize) -> Result<Self> {
-        if threads <= 1 {
-            return Ok(Pool(None));
-        }
-        rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map(|p| Pool(Some(p)))
-            .map_err(|e| invalid_model("threads", e.to_string()))
-    }
-
-    /// `f(0), …, f(count − 1)`, in parallel where there are threads, collected in index order.
-    fn map<R: Send, F: Fn(usize) -> R + Sync + Send>(&self, count: usize, f: F) -> Vec<R> {
-        match &self.0 {
-            None => (0..count).map(f).collect(),
-            Some(p) => p.install(|| (0..count).into_par_iter().map(f).collect()),
-        }
-    }
-
-    fn for_each<F: Fn(usize) + Sync + Send>(&self, count: usize, f: F) {
-        match &self.0 {
-            None => (0..count).for_each(f),
-            Some(p) => p.install(|| (0..count).into_par_iter().for_each(f)),
-        }
-    }
-}
 
 /// A running simulation.
 pub struct Engine {
@@ -519,8 +42,7 @@ pub struct Engine {
     transverse: bool,
     wall: WallParams,
     walls: Walls,
-    grid: Grid,
-    strips: Vec<(usize, usize)>,
+    cells: CellList,
     pool: Pool,
     threads: usize,
     max_disp2: f64,
@@ -529,95 +51,21 @@ pub struct Engine {
     crossings: u64,
     virial: f64,
     fields: Option<Fields>,
-    cell_start: Vec<u32>,
-    cell_of: Vec<u32>,
-    order: Vec<u32>,
     work: Work,
     /// The pair table of the cell loop: long pairs masked (they are searched apart).
     grid_params: Vec<PairParams>,
-    /// Per kind pair: whether it is a long pair (cutoff beyond the grid cell).
-    long: Vec<bool>,
-    /// Identifiers of the particles whose kind takes part in a long pair.
-    long_ids: Vec<u32>,
+    /// The kind pairs beyond the grid cell and their particles (searched apart).
+    long: LongPairs,
     /// Master index of each identifier (u32::MAX for unused identifiers).
     index_of_id: Vec<u32>,
-    /// Cell-order index of each master index (inverse of `order`).
+    /// Cell-order index of each master index (inverse of `cells.order`).
     inv_order: Vec<u32>,
-    /// Per-thread cell counts of the binning, then their first slots (`bin`).
-    hist: Vec<u32>,
-    /// Per identifier: (capsule, bead index) for membrane beads, (u32::MAX, 0) otherwise.
-    bead_of: Vec<(u32, u32)>,
+    /// Which capsule and ring place each identifier has.
+    beads: Beads,
     /// The bounce-back of impermeable membranes (scratch kept between steps).
     bouncer: bounce::Bouncer,
     /// Reflections off impermeable membranes since this engine was built.
     bounce_stats: bounce::BounceStats,
-}
-
-/// 0 for bonded membrane neighbours (k, k+1) without `bonded_conservative`, else 1
-/// (physics.md §5.4).
-fn conservative_factor(bead_of: &[(u32, u32)], m: &Model, a: u32, b: u32) -> f64 {
-    let (ca, ba) = bead_of[a as usize];
-    let (cb, bb) = bead_of[b as usize];
-    if ca == cb && ca != u32::MAX && ba != u32::MAX && bb != u32::MAX {
-        let cap = &m.capsules[ca as usize];
-        let d = ba.abs_diff(bb);
-        if (d == 1 || d as usize == cap.bead_ids.len() - 1) && !cap.bonded_conservative {
-            return 0.0;
-        }
-    }
-    1.0
-}
-
-/// A pair entry that never interacts (finite, so masking it cannot make NaN).
-const MASKED: PairParams = PairParams {
-    a: 0.0,
-    gamma_par: 0.0,
-    gamma_perp: 0.0,
-    sigma_par_dt: 0.0,
-    sigma_perp_dt: 0.0,
-    r_cut: 0.0,
-    inv_r_cut: 0.0,
-};
-
-/// The cell-loop table (long pairs masked) and the long-pair flags.
-fn grid_table(model: &Model, all: &[PairParams]) -> (Vec<PairParams>, Vec<bool>) {
-    let cut = model.grid_cutoff();
-    let long: Vec<bool> = all.iter().map(|p| p.r_cut > cut).collect();
-    let grid = all
-        .iter()
-        .zip(&long)
-        .map(|(p, &l)| if l { MASKED } else { *p })
-        .collect();
-    (grid, long)
-}
-
-fn pair_table(model: &Model) -> Vec<PairParams> {
-    let nk = model.kinds.len();
-    let mut t = vec![PairParams::new(0.0, 0.0, 0.0, 1.0, model.kbt, model.dt); nk * nk];
-    for p in &model.pairs {
-        let (a, b) = (
-            model.kind_index(&p.kind_a).unwrap(),
-            model.kind_index(&p.kind_b).unwrap(),
-        );
-        let pp = PairParams::new(p.a, p.gamma_par, p.gamma_perp, p.r_cut, model.kbt, model.dt);
-        t[a * nk + b] = pp;
-        t[b * nk + a] = pp;
-    }
-    t
-}
-
-fn wall_params(model: &Model) -> WallParams {
-    let w = &model.wall;
-    WallParams::new(
-        w.a,
-        w.gamma_par,
-        w.gamma_perp,
-        w.alpha,
-        w.r_cut,
-        w.lateral_weight == LateralWeight::Double,
-        model.kbt,
-        model.dt,
-    )
 }
 
 impl Engine {
@@ -643,29 +91,14 @@ impl Engine {
             state.torque = vec![0.0; n];
         }
         state.validate(nk)?;
-        let cut = model.grid_cutoff();
-        let ncx = (model.lx / cut).floor() as usize;
-        let ncy = ((model.ly / cut).floor() as usize).max(1);
-        let grid = Grid {
-            ncx,
-            ncy,
-            inv_csx: ncx as f64 / model.lx,
-            inv_csy: ncy as f64 / model.ly,
-        };
-        let mut ns = (ncx / 2).max(2);
-        if ns % 2 == 1 {
-            ns -= 1;
-        }
-        let strips = (0..ns)
-            .map(|s| (s * ncx / ns, (s + 1) * ncx / ns))
-            .collect();
+        let cells = CellList::new(&model, state.len());
         let walls = Walls::new(
             &model.polylines,
             model.lx,
             model.ly,
-            ncx,
-            ncy,
-            model.wall.r_cut + 0.5 * cut,
+            cells.grid.ncx,
+            cells.grid.ncy,
+            model.wall.r_cut + 0.5 * model.grid_cutoff(),
         );
         let pool = Pool::new(threads)?;
         let min_cut = model
@@ -675,7 +108,7 @@ impl Engine {
             .fold(model.wall.r_cut, f64::min);
         let transverse = model.pairs.iter().any(|p| p.gamma_perp > 0.0);
         let n = state.len();
-        let params = pair_table(&model);
+        let params = PairParams::table(&model);
         let (grid_params, long) = grid_table(&model, &params);
         let max_id = state.id.iter().copied().max().unwrap_or(0) as usize;
         if max_id > 16 * n + 1024 {
@@ -688,61 +121,22 @@ impl Engine {
         for (k, &id) in state.id.iter().enumerate() {
             index_of_id[id as usize] = k as u32;
         }
-        let mut bead_of = vec![(u32::MAX, 0u32); max_id + 1];
-        for (c, cap) in model.capsules.iter().enumerate() {
-            for (b, &id) in cap
-                .bead_ids
-                .iter()
-                .chain(std::iter::once(&cap.centre_id))
-                .enumerate()
-            {
-                let field = format!("capsules[{c}].bead_ids");
-                if id as usize > max_id || index_of_id[id as usize] == u32::MAX {
-                    return Err(invalid_model(
-                        field,
-                        format!("no particle has identifier {id}"),
-                    ));
-                }
-                if bead_of[id as usize].0 != u32::MAX {
-                    return Err(invalid_model(
-                        field,
-                        format!("particle {id} is in two capsules or twice"),
-                    ));
-                }
-                let bead = if b < cap.bead_ids.len() {
-                    b as u32
-                } else {
-                    u32::MAX
-                };
-                bead_of[id as usize] = (c as u32, bead);
-            }
-        }
-        let long_kind: Vec<bool> = (0..nk).map(|k| (0..nk).any(|j| long[k * nk + j])).collect();
-        let mut long_ids: Vec<u32> = state
-            .id
-            .iter()
-            .zip(&state.kind)
-            .filter(|(_, &k)| long_kind[k as usize])
-            .map(|(&id, _)| id)
-            .collect();
-        long_ids.sort_unstable();
+        let beads = Beads::new(&model, &index_of_id)?;
+        let long = LongPairs::new(nk, long, &state);
         let mut e = Engine {
             grid_params,
             long,
-            long_ids,
             index_of_id,
             inv_order: vec![0; n],
-            hist: Vec::new(),
-            bead_of,
+            beads,
             bouncer: bounce::Bouncer::default(),
             bounce_stats: bounce::BounceStats::default(),
             params,
-            wall: wall_params(&model),
+            wall: WallParams::of(&model),
             nk,
             transverse,
             walls,
-            grid,
-            strips,
+            cells,
             pool,
             threads,
             max_disp2: (0.25 * min_cut).powi(2),
@@ -751,9 +145,6 @@ impl Engine {
             crossings: 0,
             virial: 0.0,
             fields: None,
-            cell_start: vec![0; ncx * ncy + 1],
-            cell_of: vec![0; n],
-            order: vec![0; n],
             work: Work::default(),
             model,
         };
@@ -763,7 +154,7 @@ impl Engine {
         }
         if recompute_forces {
             e.compute_forces(0.0);
-            e.scatter_forces_only();
+            store_forces(&mut e.st, &e.cells.order, &e.work, e.model.spin);
         }
         Ok(e)
     }
@@ -785,16 +176,7 @@ impl Engine {
                     ),
                 ));
             }
-            if self.walls.is_solid(self.walls.cell_of(x, y)) {
-                return Err(invalid_state(
-                    "x",
-                    format!("particle {id} at ({x}, {y}) is inside a wall"),
-                ));
-            }
-            let mut inside = false;
-            self.walls
-                .for_each_nearest(x, y, |n| inside |= n.signed < 0.0);
-            if inside {
+            if self.walls.contains(x, y) {
                 return Err(invalid_state(
                     "x",
                     format!("particle {id} at ({x}, {y}) is inside a wall"),
@@ -838,9 +220,9 @@ impl Engine {
             ));
         }
         self.model.dt = dt;
-        self.params = pair_table(&self.model);
+        self.params = PairParams::table(&self.model);
         self.grid_params = grid_table(&self.model, &self.params).0;
-        self.wall = wall_params(&self.model);
+        self.wall = WallParams::of(&self.model);
         Ok(())
     }
 
@@ -919,176 +301,38 @@ impl Engine {
         let dt = self.model.dt;
         let inv_m = 1.0 / self.model.mass;
         let half_dt2_m = 0.5 * dt * dt * inv_m;
-        let (lx, ly, periodic_y) = (self.model.lx, self.model.ly, self.model.periodic_y);
-        let n = self.st.len();
-        let max_disp2 = self.max_disp2;
-        let step = self.step;
-        let domain = Domain { lx, ly, periodic_y };
+        let domain = Domain::of(&self.model);
         self.begin_bounce(domain);
-        let walls = &self.walls;
-        let has_walls = !self.model.polylines.is_empty();
         let wall_velocity: Vec<[f64; 2]> =
             self.model.polylines.iter().map(|p| p.velocity).collect();
-        let wall_velocity = &wall_velocity;
-        let bouncer = &self.bouncer;
-        let bouncing = bouncer.is_active();
-        let st = &mut self.st;
-        let p = (
-            SyncPtr(st.x.as_mut_ptr()),
-            SyncPtr(st.y.as_mut_ptr()),
-            SyncPtr(st.vx.as_mut_ptr()),
-            SyncPtr(st.vy.as_mut_ptr()),
-            SyncPtr(st.spin.as_mut_ptr()),
-            SyncPtr(st.fx.as_mut_ptr()),
-            SyncPtr(st.fy.as_mut_ptr()),
-            SyncPtr(st.torque.as_mut_ptr()),
-        );
-        let ids = &st.id;
-        type ChunkResult = (u64, Option<Error>, Vec<bounce::Candidate>);
-        let results: Vec<ChunkResult> = self.pool.map(n.div_ceil(CHUNK), |c| {
-            let mut crossed = 0u64;
-            let mut near = Vec::new();
-            for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                // SAFETY: chunks are disjoint index ranges.
-                unsafe {
-                    let (x, y, vx, vy) = (p.0.at(i), p.1.at(i), p.2.at(i), p.3.at(i));
-                    let (w, fx, fy, tq) = (p.4.at(i), p.5.at(i), p.6.at(i), p.7.at(i));
-                    let ddx = dt * *vx + half_dt2_m * *fx;
-                    let ddy = dt * *vy + half_dt2_m * *fy;
-                    let d2 = ddx * ddx + ddy * ddy;
-                    if d2.is_nan() || d2 > max_disp2 {
-                        let msg = if d2.is_finite() {
-                            format!(
-                                "moved {:.3} in one step (limit {:.3})",
-                                d2.sqrt(),
-                                max_disp2.sqrt()
-                            )
-                        } else {
-                            "position, velocity or force is not finite".to_string()
-                        };
-                        return (
-                            crossed,
-                            Some(Error::BlowUp {
-                                step: step + 1,
-                                id: ids[i],
-                                message: msg,
-                            }),
-                            near,
-                        );
-                    }
-                    let mut nx = *x + ddx;
-                    let mut ny = *y + ddy;
-                    let mut mirrored = false;
-                    if has_walls {
-                        let mut deepest: Option<(f64, f64, f64, u32)> = None;
-                        walls.for_each_nearest(nx, ny, |near| {
-                            if near.signed < 0.0 && deepest.is_none_or(|d| near.signed < d.0) {
-                                deepest = Some((near.signed, near.wx, near.wy, near.polyline));
-                            }
-                        });
-                        if let Some((_, wx, wy, pl)) = deepest {
-                            // mirror through the nearest wall point, bounce back (in the frame
-                            // of a moving wall: v → 2 u_wall − v)
-                            nx = 2.0 * wx - nx;
-                            ny = 2.0 * wy - ny;
-                            let u = wall_velocity[pl as usize];
-                            if u == [0.0, 0.0] {
-                                *vx = -*vx;
-                                *vy = -*vy;
-                            } else {
-                                *vx = 2.0 * u[0] - *vx;
-                                *vy = 2.0 * u[1] - *vy;
-                            }
-                            *w = -*w;
-                            *fx = -*fx;
-                            *fy = -*fy;
-                            *tq = -*tq;
-                            crossed += 1;
-                            mirrored = true;
-                            let mut still = false;
-                            walls.for_each_nearest(nx, ny, |near| still |= near.signed < 0.0);
-                            if still {
-                                return (
-                                    crossed,
-                                    Some(Error::BlowUp {
-                                        step: step + 1,
-                                        id: ids[i],
-                                        message: format!(
-                                            "still inside a wall at ({nx}, {ny}) after mirroring"
-                                        ),
-                                    }),
-                                    near,
-                                );
-                            }
-                        }
-                    }
-                    if nx >= lx {
-                        nx -= lx;
-                    } else if nx < 0.0 {
-                        nx += lx;
-                    }
-                    if periodic_y {
-                        if ny >= ly {
-                            ny -= ly;
-                        } else if ny < 0.0 {
-                            ny += ly;
-                        }
-                    } else if !(-1.0..=ly + 1.0).contains(&ny)
-                        || walls.is_solid(walls.cell_of(nx, ny))
-                    {
-                        return (
-                            crossed,
-                            Some(Error::BlowUp {
-                                step: step + 1,
-                                id: ids[i],
-                                message: format!("left the fluid region, now at ({nx}, {ny})"),
-                            }),
-                            near,
-                        );
-                    }
-                    // guard the wrap against round-off to exactly lx
-                    if nx >= lx {
-                        nx = 0.0;
-                    }
-                    if bouncing && (mirrored || bouncer.near(nx, ny)) {
-                        near.push(bounce::Candidate {
-                            index: i as u32,
-                            x0: *x,
-                            y0: *y,
-                        });
-                    }
-                    *x = nx;
-                    *y = ny;
-                }
-            }
-            (crossed, None, near)
-        });
-        let mut candidates = Vec::new();
-        for (c, err, near) in results {
-            self.crossings += c;
-            if let Some(e) = err {
-                return Err(e);
-            }
-            candidates.extend(near);
-        }
-        if bouncing {
+        let drift = Drift {
+            dt,
+            half_dt2_m,
+            max_disp2: self.max_disp2,
+            step: self.step,
+            domain,
+            walls: &self.walls,
+            has_walls: !self.model.polylines.is_empty(),
+            wall_velocity: &wall_velocity,
+            bouncer: &self.bouncer,
+        };
+        let candidates = drift.run(&self.pool, &mut self.st, &mut self.crossings)?;
+        if self.bouncer.is_active() {
             self.resolve_bounce(&candidates);
         }
         self.step += 1;
         let lambda_dt = self.model.lambda * dt;
         self.compute_forces(lambda_dt);
-        self.kick_and_scatter();
+        Kick::of(&self.model).apply(&self.pool, &mut self.st, &self.cells.order, &self.work);
         if self.step % self.model.sort_every == 0 {
-            let order = std::mem::take(&mut self.order);
-            self.st.permute(&order);
-            self.order = order;
+            self.st.permute(&self.cells.order);
             for (k, &id) in self.st.id.iter().enumerate() {
                 self.index_of_id[id as usize] = k as u32;
             }
         }
         if let Some(f) = self.fields.as_mut() {
             if self.step % f.every == 0 {
-                f.accumulate(&self.st, lx, ly);
+                f.accumulate(&self.st, domain.lx, domain.ly);
             }
         }
         Ok(())
@@ -1127,24 +371,14 @@ impl Engine {
         let State {
             x, y, vx, vy, id, ..
         } = &mut self.st;
-        let bead_of = &self.bead_of;
+        let beads = &self.beads;
         let walls = &self.walls;
         let has_walls = !self.model.polylines.is_empty();
         let stats = self.bouncer.resolve(
             bounce::Particles { x, y, vx, vy },
             candidates,
-            |i| {
-                let (c, b) = bead_of[id[i] as usize];
-                c != u32::MAX && b != u32::MAX
-            },
-            |px, py| {
-                if !has_walls {
-                    return false;
-                }
-                let mut inside = walls.is_solid(walls.cell_of(px, py));
-                walls.for_each_nearest(px, py, |near| inside |= near.signed < 0.0);
-                inside
-            },
+            |i| beads.is_ring_bead(id[i]),
+            |px, py| has_walls && walls.contains(px, py),
         );
         self.bounce_stats.bounces += stats.bounces;
         self.bounce_stats.fallbacks += stats.fallbacks;
@@ -1170,473 +404,97 @@ impl Engine {
                 ),
             )
         })?;
-        let d = Domain {
-            lx: self.model.lx,
-            ly: self.model.ly,
-            periodic_y: self.model.periodic_y,
-        };
-        let ioi = &self.index_of_id;
-        let ci = ioi[cap.centre_id as usize] as usize;
-        let (cx, cy) = (self.st.x[ci], self.st.y[ci]);
-        let (mut rx, mut ry) = (Vec::new(), Vec::new());
-        for &id in &cap.bead_ids {
-            let k = ioi[id as usize] as usize;
-            rx.push(cx + d.image_x(self.st.x[k] - cx));
-            ry.push(cy + d.image_y(self.st.y[k] - cy));
-        }
-        let lo = (
-            rx.iter().copied().fold(f64::INFINITY, f64::min),
-            ry.iter().copied().fold(f64::INFINITY, f64::min),
-        );
-        let hi = (
-            rx.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-            ry.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-        );
-        let mut ids: Vec<u32> = (0..self.st.len())
-            .filter(|&i| {
-                let (bc, b) = self.bead_of[self.st.id[i] as usize];
-                if bc == c as u32 && b != u32::MAX {
-                    return false;
-                }
-                let px = cx + d.image_x(self.st.x[i] - cx);
-                let py = cy + d.image_y(self.st.y[i] - cy);
-                px >= lo.0
-                    && px <= hi.0
-                    && py >= lo.1
-                    && py <= hi.1
-                    && bounce::inside(&rx, &ry, px, py)
-            })
-            .map(|i| self.st.id[i])
-            .collect();
-        ids.sort_unstable();
-        Ok(ids)
+        Ok(membranes::particles_inside(
+            cap,
+            c,
+            Domain::of(&self.model),
+            &self.st,
+            &self.index_of_id,
+            &self.beads,
+        ))
     }
 
     /// Bins particles, gathers the cell-ordered working copies with predicted velocities
     /// (ṽ = v + λΔt F/m; `lambda_dt` = λΔt) and evaluates all forces into `work.f*`.
     fn compute_forces(&mut self, lambda_dt: f64) {
-        let n = self.st.len();
-        let g = self.grid;
-        self.bin();
-        // gather
-        self.work.resize(n);
-        let st = &self.st;
-        let order = &self.order;
-        let (km, ki) = (lambda_dt / self.model.mass, lambda_dt / self.model.inertia);
-        let spin_on = self.model.spin;
-        let w = &mut self.work;
-        let wp = (
-            SyncPtr(w.x.as_mut_ptr()),
-            SyncPtr(w.y.as_mut_ptr()),
-            SyncPtr(w.vx.as_mut_ptr()),
-            SyncPtr(w.vy.as_mut_ptr()),
-            SyncPtr(w.spin.as_mut_ptr()),
-            SyncPtr(w.id.as_mut_ptr()),
-            SyncPtr(w.kind.as_mut_ptr()),
-            SyncPtr(w.fx.as_mut_ptr()),
-            SyncPtr(w.fy.as_mut_ptr()),
-            SyncPtr(w.tq.as_mut_ptr()),
+        self.cells
+            .bin(&self.pool, self.threads, &self.st.x, &self.st.y);
+        predict(
+            &self.pool,
+            &self.st,
+            &self.cells.order,
+            &self.model,
+            lambda_dt,
+            &mut self.work,
         );
-        self.pool.for_each(n.div_ceil(CHUNK), |c| {
-            for k in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                let i = order[k] as usize;
-                // SAFETY: chunks are disjoint ranges of k.
-                unsafe {
-                    *wp.0.at(k) = st.x[i];
-                    *wp.1.at(k) = st.y[i];
-                    *wp.2.at(k) = st.vx[i] + km * st.fx[i];
-                    *wp.3.at(k) = st.vy[i] + km * st.fy[i];
-                    *wp.4.at(k) = if spin_on {
-                        st.spin[i] + ki * st.torque[i]
-                    } else {
-                        0.0
-                    };
-                    *wp.5.at(k) = st.id[i];
-                    *wp.6.at(k) = st.kind[i];
-                    *wp.7.at(k) = 0.0;
-                    *wp.8.at(k) = 0.0;
-                    *wp.9.at(k) = 0.0;
-                }
-            }
-        });
-        // pair forces, two phases of strips; the scan accepts pairs within the largest cutoff of
-        // the cell loop (long pairs are masked there, so they must not widen it: a capsule's
-        // rc = 1.5 would more than double the pairs evaluated and then masked)
-        let r2_max = self
-            .grid_params
-            .iter()
-            .map(|p| p.r_cut * p.r_cut)
-            .fold(0.0, f64::max);
-        let ctx = PairCtx {
-            grid: g,
-            lx: self.model.lx,
-            ly: self.model.ly,
-            periodic_y: self.model.periodic_y,
-            cell_start: &self.cell_start,
-            w: &self.work,
+        let setup = PairSetup {
+            domain: Domain::of(&self.model),
             params: &self.grid_params,
             nk: self.nk,
-            r2_max,
             seed: self.model.seed,
             step: self.step,
             noise: self.model.noise,
-            simd: pairs::have_avx2(),
+            transverse: self.transverse,
         };
-        let out = Out {
-            fx: wp.7,
-            fy: wp.8,
-            tq: wp.9,
-        };
-        let strips = &self.strips;
-        let transverse = self.transverse;
-        let mut strip_virial = vec![0.0; strips.len()];
-        for phase in 0..2 {
-            // strips phase, phase + 2, phase + 4, ...
-            let v: Vec<f64> = self
-                .pool
-                .map(strips.len().saturating_sub(phase).div_ceil(2), |t| {
-                    let (c0, c1) = strips[phase + 2 * t];
-                    if transverse {
-                        ctx.strip::<true>(c0, c1, &out)
-                    } else {
-                        ctx.strip::<false>(c0, c1, &out)
-                    }
-                });
-            for (t, val) in v.into_iter().enumerate() {
-                strip_virial[phase + 2 * t] = val;
-            }
-        }
-        let mut virial: f64 = strip_virial.iter().sum();
+        let mut virial = add_pair_forces(&self.pool, &self.cells, &mut self.work, &setup);
         virial += self.long_pairs_and_membranes();
         // walls and body force, per particle
         let wc = WallCtx::new(&self.walls, self.wall, &self.model, self.step);
-        let work = &self.work;
-        let wall_virial: Vec<f64> = self.pool.map(n.div_ceil(CHUNK), |c| {
-            let mut v = 0.0;
-            for k in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                let (fx, fy, tq) = wc.force(work, k, &mut v);
-                // SAFETY: chunks are disjoint ranges of k; pair phases are finished.
-                unsafe {
-                    *out.fx.at(k) += fx;
-                    *out.fy.at(k) += fy;
-                    *out.tq.at(k) += tq;
-                }
-            }
-            v
-        });
-        virial += wall_virial.iter().sum::<f64>();
+        virial += wc.add_forces(&self.pool, &mut self.work);
         self.virial = virial;
     }
 
-    /// Sorts the particles by cell into `order` and `cell_start`: a stable counting sort, so the
-    /// order depends on the state only. The index range is cut into one part per thread; each
-    /// part is counted and then scattered on its own, after a serial pass that gives part p of
-    /// cell c its first slot (all parts before p in cell c, then p). This is the serial stable
-    /// sort's result for any number of parts, so the thread count never changes it.
-    fn bin(&mut self) {
-        let n = self.st.len();
-        let g = self.grid;
-        let ncell = g.ncx * g.ncy;
-        let parts = self.threads.clamp(1, n.max(1));
-        let per = n.div_ceil(parts);
-        self.cell_of.resize(n, 0);
-        self.order.resize(n, 0);
-        self.hist.resize(parts * ncell, 0);
-        let (hp, cp) = (
-            SyncPtr(self.hist.as_mut_ptr()),
-            SyncPtr(self.cell_of.as_mut_ptr()),
-        );
-        let (x, y) = (&self.st.x, &self.st.y);
-        self.pool.for_each(parts, |p| {
-            // SAFETY: part p owns row p of hist and the index range [p·per, (p+1)·per).
-            let h = unsafe { std::slice::from_raw_parts_mut(hp.at(p * ncell), ncell) };
-            h.fill(0);
-            for i in p * per..((p + 1) * per).min(n) {
-                let c = g.cell(x[i], y[i]);
-                unsafe { *cp.at(i) = c as u32 };
-                h[c] += 1;
-            }
-        });
-        let mut next = 0u32;
-        for c in 0..ncell {
-            self.cell_start[c] = next;
-            for p in 0..parts {
-                let h = &mut self.hist[p * ncell + c];
-                let count = *h;
-                *h = next;
-                next += count;
-            }
-        }
-        self.cell_start[ncell] = next;
-        // fresh pointers: the serial pass above borrowed hist mutably
-        let hp = SyncPtr(self.hist.as_mut_ptr());
-        let op = SyncPtr(self.order.as_mut_ptr());
-        let cell_of = &self.cell_of;
-        self.pool.for_each(parts, |p| {
-            // SAFETY: row p is part p's; the slots it hands out are disjoint from every other
-            // part's (they are counted apart above) and lie below n.
-            let h = unsafe { std::slice::from_raw_parts_mut(hp.at(p * ncell), ncell) };
-            for i in p * per..((p + 1) * per).min(n) {
-                let c = cell_of[i] as usize;
-                unsafe { *op.at(h[c] as usize) = i as u32 };
-                h[c] += 1;
-            }
-        });
-    }
-
-    /// Long pairs (capsule–capsule, rc = 1.5) by a direct search over their few particles, with
-    /// the bonded-neighbour rule of physics.md §5.4, and the elastic membrane forces. Serial, in
-    /// identifier order, so the sums do not depend on the thread count. Returns Σ r·F^C.
+    /// Long pairs (capsule–capsule, rc = 1.5; `neighbors/long.rs`) and the elastic membrane
+    /// forces. Serial, in identifier order, so the sums do not depend on the thread count.
+    /// Returns Σ r·F^C.
     fn long_pairs_and_membranes(&mut self) -> f64 {
-        if self.long_ids.is_empty() && self.model.capsules.is_empty() {
+        if self.long.is_empty() && self.model.capsules.is_empty() {
             return 0.0;
         }
         let n = self.st.len();
         for k in 0..n {
-            self.inv_order[self.order[k] as usize] = k as u32;
+            self.inv_order[self.cells.order[k] as usize] = k as u32;
         }
         let (inv, ioi) = (&self.inv_order, &self.index_of_id);
         let sorted = |id: u32| inv[ioi[id as usize] as usize] as usize;
-        let Work {
-            x,
-            y,
-            vx,
-            vy,
-            spin,
-            id,
-            kind,
-            fx: afx,
-            fy: afy,
-            tq: atq,
-        } = &mut self.work;
         let m = &self.model;
-        let nk = self.nk;
-        let mut virial = 0.0;
-        let idx: Vec<usize> = self.long_ids.iter().map(|&id| sorted(id)).collect();
-        for a in 0..idx.len() {
-            let i = idx[a];
-            let ki = kind[i] as usize;
-            for &j in &idx[a + 1..] {
-                let kj = kind[j] as usize;
-                if !self.long[ki * nk + kj] {
-                    continue;
-                }
-                let p = &self.params[ki * nk + kj];
-                let mut dx = x[i] - x[j];
-                dx -= m.lx * (dx / m.lx).round();
-                let mut dy = y[i] - y[j];
-                if m.periodic_y {
-                    dy -= m.ly * (dy / m.ly).round();
-                }
-                let r2 = dx * dx + dy * dy;
-                if r2 >= p.r_cut * p.r_cut || r2 == 0.0 {
-                    continue;
-                }
-                let conservative = conservative_factor(&self.bead_of, m, id[i], id[j]);
-                let (xi1, xi2) = rng::pair_noise(m.seed, m.noise, self.step, id[i], id[j]);
-                let f = fdpd_pair::<true>(
-                    p,
-                    dx,
-                    dy,
-                    r2.sqrt(),
-                    vx[i] - vx[j],
-                    vy[i] - vy[j],
-                    0.5 * (spin[i] + spin[j]),
-                    xi1,
-                    xi2,
-                    conservative,
-                );
-                afx[i] += f.fx;
-                afy[i] += f.fy;
-                afx[j] -= f.fx;
-                afy[j] -= f.fy;
-                atq[i] += f.torque;
-                atq[j] += f.torque;
-                virial += f.virial;
-            }
-        }
+        let virial = self.long.add_forces(
+            m,
+            &self.params,
+            &self.beads,
+            self.step,
+            sorted,
+            &mut self.work,
+        );
+        let Work { x, y, fx, fy, .. } = &mut self.work;
         for cap in &m.capsules {
             let c = sorted(cap.centre_id);
             let beads: Vec<usize> = cap.bead_ids.iter().map(|&id| sorted(id)).collect();
-            let (cx, cy) = (x[c], y[c]);
-            let xs: Vec<f64> = beads.iter().map(|&k| x[k]).collect();
-            let ys: Vec<f64> = beads.iter().map(|&k| y[k]).collect();
-            let xs = membranes::unwrap_x(cx, &xs, m.lx);
-            let (mut bfx, mut bfy) = (vec![0.0; beads.len()], vec![0.0; beads.len()]);
-            let (fcx, fcy) =
-                membranes::add_forces(cap, m.kbt, cx, cy, &xs, &ys, &mut bfx, &mut bfy);
-            for (b, &k) in beads.iter().enumerate() {
-                afx[k] += bfx[b];
-                afy[k] += bfy[b];
-            }
-            afx[c] += fcx;
-            afy[c] += fcy;
+            membranes::add_capsule_forces(cap, m.kbt, m.lx, c, &beads, x, y, fx, fy);
         }
         virial
-    }
-
-    /// Second half-kick with the new forces, and stores them (master order).
-    fn kick_and_scatter(&mut self) {
-        let n = self.st.len();
-        let half_dt = 0.5 * self.model.dt;
-        let (inv_m, inv_i) = (1.0 / self.model.mass, 1.0 / self.model.inertia);
-        let spin_on = self.model.spin;
-        let st = &mut self.st;
-        let p = (
-            SyncPtr(st.vx.as_mut_ptr()),
-            SyncPtr(st.vy.as_mut_ptr()),
-            SyncPtr(st.spin.as_mut_ptr()),
-            SyncPtr(st.fx.as_mut_ptr()),
-            SyncPtr(st.fy.as_mut_ptr()),
-            SyncPtr(st.torque.as_mut_ptr()),
-        );
-        let order = &self.order;
-        let w = &self.work;
-        self.pool.for_each(n.div_ceil(CHUNK), |c| {
-            for k in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                let i = order[k] as usize;
-                // SAFETY: order is a permutation, so each i is written by one k only.
-                unsafe {
-                    *p.0.at(i) += half_dt * (*p.3.at(i) + w.fx[k]) * inv_m;
-                    *p.1.at(i) += half_dt * (*p.4.at(i) + w.fy[k]) * inv_m;
-                    *p.3.at(i) = w.fx[k];
-                    *p.4.at(i) = w.fy[k];
-                    if spin_on {
-                        *p.2.at(i) += half_dt * (*p.5.at(i) + w.tq[k]) * inv_i;
-                        *p.5.at(i) = w.tq[k];
-                    } else {
-                        *p.5.at(i) = 0.0;
-                    }
-                }
-            }
-        });
-    }
-
-    fn scatter_forces_only(&mut self) {
-        for k in 0..self.st.len() {
-            let i = self.order[k] as usize;
-            self.st.fx[i] = self.work.fx[k];
-            self.st.fy[i] = self.work.fy[k];
-            self.st.torque[i] = if self.model.spin {
-                self.work.tq[k]
-            } else {
-                0.0
-            };
-        }
     }
 
     /// Forces and torques at the current positions and velocities (no predictor), with the noise
     /// of the current step, through the cell list; master order. The state is not changed.
     pub fn evaluate_forces(&mut self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         self.compute_forces(0.0);
-        let n = self.st.len();
-        let (mut fx, mut fy, mut tq) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-        for k in 0..n {
-            let i = self.order[k] as usize;
-            fx[i] = self.work.fx[k];
-            fy[i] = self.work.fy[k];
-            tq[i] = self.work.tq[k];
-        }
-        (fx, fy, tq)
+        master_order(&self.cells.order, &self.work)
     }
 
-    /// The test oracle: the same pair forces by an O(N²) search over all pairs (minimum image),
-    /// plus walls and body force; master order.
+    /// The test oracle (`oracle.rs`): the same forces by an O(N²) search over all pairs
+    /// (minimum image), plus walls, body force and membranes; master order.
     pub fn evaluate_forces_bruteforce(&self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-        let st = &self.st;
-        let m = &self.model;
-        let n = st.len();
-        let (mut fx, mut fy, mut tq) = (
-            vec![m.body_force[0]; n],
-            vec![m.body_force[1]; n],
-            vec![0.0; n],
-        );
-        let spin = |i: usize| if m.spin { st.spin[i] } else { 0.0 };
-        for i in 0..n {
-            for j in i + 1..n {
-                let mut dx = st.x[i] - st.x[j];
-                let mut dy = st.y[i] - st.y[j];
-                dx -= m.lx * (dx / m.lx).round();
-                if m.periodic_y {
-                    dy -= m.ly * (dy / m.ly).round();
-                }
-                let p = &self.params[st.kind[i] as usize * self.nk + st.kind[j] as usize];
-                let r2 = dx * dx + dy * dy;
-                if r2 >= p.r_cut * p.r_cut || r2 == 0.0 {
-                    continue;
-                }
-                let (xi1, xi2) = rng::pair_noise(m.seed, m.noise, self.step, st.id[i], st.id[j]);
-                let f = fdpd_pair::<true>(
-                    p,
-                    dx,
-                    dy,
-                    r2.sqrt(),
-                    st.vx[i] - st.vx[j],
-                    st.vy[i] - st.vy[j],
-                    0.5 * (spin(i) + spin(j)),
-                    xi1,
-                    xi2,
-                    conservative_factor(&self.bead_of, m, st.id[i], st.id[j]),
-                );
-                fx[i] += f.fx;
-                fy[i] += f.fy;
-                fx[j] -= f.fx;
-                fy[j] -= f.fy;
-                tq[i] += f.torque;
-                tq[j] += f.torque;
-            }
-            self.walls.for_each_nearest(st.x[i], st.y[i], |near| {
-                let h = near.signed;
-                if h > 0.0 && h < self.wall.r_cut {
-                    let ctr = [
-                        st.id[i],
-                        near.polyline,
-                        self.step as u32,
-                        (self.step >> 32) as u32,
-                    ];
-                    let (xi1, xi2) = rng::unit_pair(
-                        m.noise,
-                        rng::philox4x32_10(ctr, rng::key(m.seed, Stream::Wall)),
-                    );
-                    let u = m.polylines[near.polyline as usize].velocity;
-                    let f = wall_force(
-                        &self.wall,
-                        st.x[i] - near.wx,
-                        st.y[i] - near.wy,
-                        h,
-                        st.vx[i] - u[0],
-                        st.vy[i] - u[1],
-                        spin(i),
-                        xi1,
-                        xi2,
-                    );
-                    fx[i] += f.fx;
-                    fy[i] += f.fy;
-                    tq[i] += f.torque;
-                }
-            });
-        }
-        for cap in &m.capsules {
-            let c = self.index_of_id[cap.centre_id as usize] as usize;
-            let beads: Vec<usize> = cap
-                .bead_ids
-                .iter()
-                .map(|&id| self.index_of_id[id as usize] as usize)
-                .collect();
-            let xs: Vec<f64> = beads.iter().map(|&k| st.x[k]).collect();
-            let ys: Vec<f64> = beads.iter().map(|&k| st.y[k]).collect();
-            let xs = membranes::unwrap_x(st.x[c], &xs, m.lx);
-            let (mut bfx, mut bfy) = (vec![0.0; beads.len()], vec![0.0; beads.len()]);
-            let (fcx, fcy) =
-                membranes::add_forces(cap, m.kbt, st.x[c], st.y[c], &xs, &ys, &mut bfx, &mut bfy);
-            for (b, &k) in beads.iter().enumerate() {
-                fx[k] += bfx[b];
-                fy[k] += bfy[b];
-            }
-            fx[c] += fcx;
-            fy[c] += fcy;
-        }
-        (fx, fy, tq)
+        oracle::forces(&oracle::System {
+            model: &self.model,
+            state: &self.st,
+            params: &self.params,
+            wall: &self.wall,
+            walls: &self.walls,
+            beads: &self.beads,
+            index_of_id: &self.index_of_id,
+            step: self.step,
+        })
     }
 
     /// Signed distances of a point to every wall polyline (positive in the fluid).
