@@ -4,11 +4,14 @@
 //!
 //! 1. the drift (`integrate/drift.rs`) with the wall-crossing rule (`walls/crossing.rs`), then
 //!    the bounce-back of impermeable membranes (`membranes/bounce.rs`);
-//! 2. the forces at the predicted velocities (`integrate/predict.rs`): the cell list
-//!    (`neighbors/cells.rs`), its pair loop (`neighbors/traversal.rs`, evaluated by `pairs.rs`
-//!    with the kernel of `forces/fdpd.rs`), the long pairs (`neighbors/long.rs`), the membranes
-//!    (`membranes/`), the walls and the body force (`forces/wall.rs`);
-//! 3. the second half-kick (`integrate/kick.rs`), the periodic re-sort, the binned fields.
+//! 2. the rebuild of the Verlet list where its rule asks for one (`neighbors/verlet.rs`: a
+//!    particle moved more than skin/2 since the last rebuild, or the step is a multiple of
+//!    `sort_every`), which also sorts the state arrays into cell order;
+//! 3. the forces at the predicted velocities (`integrate/predict.rs`): the list's pair loop
+//!    (`neighbors/verlet.rs`, evaluated by `pairs.rs` with the kernel of `forces/fdpd.rs`), the
+//!    long pairs (`neighbors/long.rs`), the membranes (`membranes/`), the walls and the body
+//!    force (`forces/wall.rs`);
+//! 4. the second half-kick (`integrate/kick.rs`), the binned fields.
 //!
 //! Every sum is taken in an order that does not depend on the thread count (`parallel.rs`), so
 //! trajectories are bitwise equal on any number of threads. `oracle.rs` computes the same
@@ -19,14 +22,14 @@ use crate::error::{invalid_model, invalid_state, Result};
 use crate::forces::wall::WallCtx;
 use crate::forces::{PairParams, WallParams};
 use crate::integrate::drift::Drift;
-use crate::integrate::kick::{master_order, store_forces, Kick};
+use crate::integrate::kick::{store_forces, Kick};
 use crate::integrate::predict::predict;
 use crate::membranes::beads::Beads;
 use crate::membranes::{self, bounce, Membrane};
 use crate::model::Model;
-use crate::neighbors::cells::CellList;
+use crate::neighbors::cells::Grid;
 use crate::neighbors::long::{grid_table, LongPairs};
-use crate::neighbors::traversal::{add_pair_forces, PairSetup};
+use crate::neighbors::verlet::{PairSetup, VerletList};
 use crate::neighbors::work::Work;
 use crate::observe::{self, Fields, Thermo};
 use crate::oracle;
@@ -42,7 +45,10 @@ pub struct Engine {
     transverse: bool,
     wall: WallParams,
     walls: Walls,
-    cells: CellList,
+    /// The neighbour list (it also keeps the state arrays in its cell order).
+    list: VerletList,
+    /// Whether the AVX2 paths may run (false forces the scalar paths; same bits either way).
+    simd: bool,
     pool: Pool,
     threads: usize,
     max_disp2: f64,
@@ -52,14 +58,12 @@ pub struct Engine {
     virial: f64,
     fields: Option<Fields>,
     work: Work,
-    /// The pair table of the cell loop: long pairs masked (they are searched apart).
+    /// The pair table of the list loop: long pairs masked (they are searched apart).
     grid_params: Vec<PairParams>,
     /// The kind pairs beyond the grid cell and their particles (searched apart).
     long: LongPairs,
-    /// Master index of each identifier (u32::MAX for unused identifiers).
+    /// Array index of each identifier (u32::MAX for unused identifiers).
     index_of_id: Vec<u32>,
-    /// Cell-order index of each master index (inverse of `cells.order`).
-    inv_order: Vec<u32>,
     /// Which capsule and ring place each identifier has.
     beads: Beads,
     /// The bounce-back of impermeable membranes (scratch kept between steps).
@@ -71,7 +75,10 @@ pub struct Engine {
 impl Engine {
     /// Builds an engine. With `recompute_forces` the forces and torques of `state` are replaced
     /// by an evaluation at the current positions and velocities (noise of step `step`); without
-    /// it they are taken as given (restart from a checkpoint, bitwise).
+    /// it they are taken as given (restart from a checkpoint, bitwise). The neighbour list is
+    /// rebuilt from the state's reference positions `x_ref`, `y_ref` when it has them (and they
+    /// are still valid), so that a checkpoint continues bitwise; otherwise from the positions.
+    /// Either way the engine sorts the arrays into its cell order (use `id` for identity).
     pub fn new(
         model: Model,
         mut state: State,
@@ -91,13 +98,13 @@ impl Engine {
             state.torque = vec![0.0; n];
         }
         state.validate(nk)?;
-        let cells = CellList::new(&model, state.len());
+        let grid = Grid::new(&model);
         let walls = Walls::new(
             &model.polylines,
             model.lx,
             model.ly,
-            cells.grid.ncx,
-            cells.grid.ncy,
+            grid.ncx,
+            grid.ncy,
             model.wall.r_cut + 0.5 * model.grid_cutoff(),
         );
         let pool = Pool::new(threads)?;
@@ -123,11 +130,11 @@ impl Engine {
         }
         let beads = Beads::new(&model, &index_of_id)?;
         let long = LongPairs::new(nk, long, &state);
+        let list = VerletList::new(&model, n);
         let mut e = Engine {
             grid_params,
             long,
             index_of_id,
-            inv_order: vec![0; n],
             beads,
             bouncer: bounce::Bouncer::default(),
             bounce_stats: bounce::BounceStats::default(),
@@ -136,7 +143,8 @@ impl Engine {
             nk,
             transverse,
             walls,
-            cells,
+            list,
+            simd: true,
             pool,
             threads,
             max_disp2: (0.25 * min_cut).powi(2),
@@ -152,11 +160,39 @@ impl Engine {
         if !e.model.spin {
             e.st.spin.iter_mut().for_each(|w| *w = 0.0);
         }
+        let from_ref = !e.st.x_ref.is_empty();
+        e.rebuild_list(from_ref);
+        if from_ref && e.list.needs_rebuild(&e.pool, &e.st, Domain::of(&e.model)) {
+            e.rebuild_list(false);
+        }
         if recompute_forces {
             e.compute_forces(0.0);
-            store_forces(&mut e.st, &e.cells.order, &e.work, e.model.spin);
+            store_forces(&mut e.st, &e.work, e.model.spin);
         }
         Ok(e)
+    }
+
+    /// Rebuilds the neighbour list, which sorts the arrays into its cell order (`from_ref`:
+    /// from the reference positions), and re-indexes the identifiers.
+    fn rebuild_list(&mut self, from_ref: bool) {
+        self.list
+            .rebuild(&self.pool, self.threads, &mut self.st, from_ref);
+        for (k, &id) in self.st.id.iter().enumerate() {
+            self.index_of_id[id as usize] = k as u32;
+        }
+    }
+
+    /// Rebuilds of the neighbour list since this engine was built (the one at construction
+    /// included).
+    pub fn list_rebuilds(&self) -> u64 {
+        self.list.rebuilds()
+    }
+
+    /// Forbids (false) or allows (true, the default) the AVX2 paths of the pair loop; the bits
+    /// are the same either way (the tests compare them).
+    #[doc(hidden)]
+    pub fn set_simd(&mut self, simd: bool) {
+        self.simd = simd;
     }
 
     fn check_positions(&self) -> Result<()> {
@@ -201,7 +237,9 @@ impl Engine {
         self.threads
     }
 
-    /// A copy of the state (arrays in the engine's current order; use `id` for identity).
+    /// A copy of the state (arrays in the engine's current order, which is the cell order of
+    /// the last list rebuild; use `id` for identity), with the reference positions of that
+    /// rebuild (`x_ref`, `y_ref`), which a bitwise restart needs.
     pub fn snapshot(&self) -> State {
         self.st.clone()
     }
@@ -321,15 +359,14 @@ impl Engine {
             self.resolve_bounce(&candidates);
         }
         self.step += 1;
+        if self.step % self.model.sort_every == 0
+            || self.list.needs_rebuild(&self.pool, &self.st, domain)
+        {
+            self.rebuild_list(false);
+        }
         let lambda_dt = self.model.lambda * dt;
         self.compute_forces(lambda_dt);
-        Kick::of(&self.model).apply(&self.pool, &mut self.st, &self.cells.order, &self.work);
-        if self.step % self.model.sort_every == 0 {
-            self.st.permute(&self.cells.order);
-            for (k, &id) in self.st.id.iter().enumerate() {
-                self.index_of_id[id as usize] = k as u32;
-            }
-        }
+        Kick::of(&self.model).apply(&self.pool, &mut self.st, &self.work);
         if let Some(f) = self.fields.as_mut() {
             if self.step % f.every == 0 {
                 f.accumulate(&self.st, domain.lx, domain.ly);
@@ -414,15 +451,12 @@ impl Engine {
         ))
     }
 
-    /// Bins particles, gathers the cell-ordered working copies with predicted velocities
-    /// (ṽ = v + λΔt F/m; `lambda_dt` = λΔt) and evaluates all forces into `work.f*`.
+    /// Computes the predicted velocities (ṽ = v + λΔt F/m; `lambda_dt` = λΔt) and evaluates
+    /// all forces into `work.f*` (the state's order) through the current list.
     fn compute_forces(&mut self, lambda_dt: f64) {
-        self.cells
-            .bin(&self.pool, self.threads, &self.st.x, &self.st.y);
         predict(
             &self.pool,
             &self.st,
-            &self.cells.order,
             &self.model,
             lambda_dt,
             &mut self.work,
@@ -435,12 +469,15 @@ impl Engine {
             step: self.step,
             noise: self.model.noise,
             transverse: self.transverse,
+            simd: self.simd,
         };
-        let mut virial = add_pair_forces(&self.pool, &self.cells, &mut self.work, &setup);
+        let mut virial = self
+            .list
+            .add_pair_forces(&self.pool, &self.st, &mut self.work, &setup);
         virial += self.long_pairs_and_membranes();
         // walls and body force, per particle
         let wc = WallCtx::new(&self.walls, self.wall, &self.model, self.step);
-        virial += wc.add_forces(&self.pool, &mut self.work);
+        virial += wc.add_forces(&self.pool, &self.st, &mut self.work);
         self.virial = virial;
     }
 
@@ -451,39 +488,39 @@ impl Engine {
         if self.long.is_empty() && self.model.capsules.is_empty() {
             return 0.0;
         }
-        let n = self.st.len();
-        for k in 0..n {
-            self.inv_order[self.cells.order[k] as usize] = k as u32;
-        }
-        let (inv, ioi) = (&self.inv_order, &self.index_of_id);
-        let sorted = |id: u32| inv[ioi[id as usize] as usize] as usize;
+        let ioi = &self.index_of_id;
+        let index = |id: u32| ioi[id as usize] as usize;
         let m = &self.model;
         let virial = self.long.add_forces(
             m,
             &self.params,
             &self.beads,
             self.step,
-            sorted,
+            index,
+            &self.st,
             &mut self.work,
         );
-        let Work { x, y, fx, fy, .. } = &mut self.work;
+        let Work { fx, fy, .. } = &mut self.work;
+        let (x, y) = (&self.st.x, &self.st.y);
         for cap in &m.capsules {
-            let c = sorted(cap.centre_id);
-            let beads: Vec<usize> = cap.bead_ids.iter().map(|&id| sorted(id)).collect();
+            let c = index(cap.centre_id);
+            let beads: Vec<usize> = cap.bead_ids.iter().map(|&id| index(id)).collect();
             membranes::add_capsule_forces(cap, m.kbt, m.lx, c, &beads, x, y, fx, fy);
         }
         virial
     }
 
     /// Forces and torques at the current positions and velocities (no predictor), with the noise
-    /// of the current step, through the cell list; master order. The state is not changed.
+    /// of the current step, through the neighbour list; the state's order. The state is not
+    /// changed.
     pub fn evaluate_forces(&mut self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         self.compute_forces(0.0);
-        master_order(&self.cells.order, &self.work)
+        let w = &self.work;
+        (w.fx.clone(), w.fy.clone(), w.tq.clone())
     }
 
     /// The test oracle (`oracle.rs`): the same forces by an O(N²) search over all pairs
-    /// (minimum image), plus walls, body force and membranes; master order.
+    /// (minimum image), plus walls, body force and membranes; the state's order.
     pub fn evaluate_forces_bruteforce(&self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         oracle::forces(&oracle::System {
             model: &self.model,

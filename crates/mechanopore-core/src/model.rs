@@ -95,11 +95,25 @@ pub struct Model {
     pub pairs: Vec<PairModel>,
     pub wall: WallModel,
     pub polylines: Vec<PolylineModel>,
-    /// Steps between reorderings of the particle arrays by cell (memory locality).
+    /// The longest interval between two rebuilds of the neighbour list (which sorts the
+    /// particle arrays by cell): besides the displacement rule, the list is rebuilt at every
+    /// step that is a multiple of `sort_every` (`neighbors/verlet.rs`).
     pub sort_every: u64,
+    /// The Verlet skin of the neighbour list (length units): pairs within the grid cutoff +
+    /// `skin` are listed, and the list is rebuilt when a particle has moved more than
+    /// `skin / 2` since the last rebuild. Only speed depends on it, not the forces.
+    #[serde(default = "default_skin")]
+    pub skin: f64,
     /// Capsules (ring + centre bead) and their elastic constants; none for a plain fluid.
     #[serde(default)]
     pub capsules: Vec<CapsuleModel>,
+}
+
+/// The default Verlet skin, 0.3 rc (about 8 list candidates per particle at ρ = 3).
+pub const DEFAULT_SKIN: f64 = 0.3;
+
+fn default_skin() -> f64 {
+    DEFAULT_SKIN
 }
 
 fn finite_pos(field: &str, v: f64) -> Result<()> {
@@ -172,6 +186,7 @@ impl Model {
         if self.sort_every == 0 {
             return Err(invalid_model("sort_every", "must be >= 1"));
         }
+        finite_pos("skin", self.skin)?;
         if self.kinds.is_empty() {
             return Err(invalid_model(
                 "kinds",

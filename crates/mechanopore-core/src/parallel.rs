@@ -100,22 +100,25 @@ impl Strips {
         )
     }
 
-    /// `f(c0, c1)` of every strip [c0, c1), in two phases (even strips in parallel, then odd
-    /// strips); the values in strip order.
-    #[inline]
-    pub(crate) fn run<F: Fn(usize, usize) -> f64 + Sync + Send>(
+    /// `f(c0, c1)` of every strip [c0, c1), in parallel (read-only work), in strip order.
+    pub(crate) fn map<R: Send, F: Fn(usize, usize) -> R + Sync + Send>(
         &self,
         pool: &Pool,
         f: F,
-    ) -> Vec<f64> {
+    ) -> Vec<R> {
         let strips = &self.0;
-        let mut values = vec![0.0; strips.len()];
+        pool.map(strips.len(), |s| f(strips[s].0, strips[s].1))
+    }
+
+    /// `f(s)` of every strip s, in two phases (even strips in parallel, then odd strips); the
+    /// values in strip order.
+    #[inline]
+    pub(crate) fn run<F: Fn(usize) -> f64 + Sync + Send>(&self, pool: &Pool, f: F) -> Vec<f64> {
+        let ns = self.0.len();
+        let mut values = vec![0.0; ns];
         for phase in 0..2 {
             // strips phase, phase + 2, phase + 4, ...
-            let v: Vec<f64> = pool.map(strips.len().saturating_sub(phase).div_ceil(2), |t| {
-                let (c0, c1) = strips[phase + 2 * t];
-                f(c0, c1)
-            });
+            let v: Vec<f64> = pool.map(ns.saturating_sub(phase).div_ceil(2), |t| f(phase + 2 * t));
             for (t, val) in v.into_iter().enumerate() {
                 values[phase + 2 * t] = val;
             }

@@ -1,6 +1,8 @@
-//! Particle state as structure-of-arrays. The arrays are kept in an order that the engine
-//! periodically re-sorts by cell for locality; `id` is the permanent identity of a particle
-//! (it keys the random streams) and `kind` indexes `Model::kinds`.
+//! Particle state as structure-of-arrays. The engine sorts the arrays by cell at each rebuild
+//! of its neighbour list (`neighbors/verlet.rs`); `id` is the permanent identity of a particle
+//! (it keys the random streams) and `kind` indexes `Model::kinds`. `x_ref`, `y_ref` are the
+//! positions at the last rebuild, from which the engine rebuilds the same list on a restart
+//! (empty: none, the engine rebuilds from the positions).
 
 use crate::error::{invalid_state, Result};
 
@@ -17,6 +19,10 @@ pub struct State {
     pub torque: Vec<f64>,
     pub id: Vec<u32>,
     pub kind: Vec<u8>,
+    /// Positions at the last neighbour-list rebuild (empty, or one entry per particle): a
+    /// restart from them rebuilds the same list, so that it continues bitwise.
+    pub x_ref: Vec<f64>,
+    pub y_ref: Vec<f64>,
 }
 
 impl State {
@@ -52,6 +58,18 @@ impl State {
                 ));
             }
         }
+        if self.x_ref.len() != self.y_ref.len() || !(self.x_ref.is_empty() || self.x_ref.len() == n)
+        {
+            return Err(invalid_state(
+                "x_ref",
+                format!(
+                    "x_ref and y_ref have {} and {} entries: give both with one entry per \
+                     particle ({n}), or neither",
+                    self.x_ref.len(),
+                    self.y_ref.len()
+                ),
+            ));
+        }
         if n > u32::MAX as usize {
             return Err(invalid_state("x", "too many particles"));
         }
@@ -64,6 +82,8 @@ impl State {
             ("fx", &self.fx),
             ("fy", &self.fy),
             ("torque", &self.torque),
+            ("x_ref", &self.x_ref),
+            ("y_ref", &self.y_ref),
         ];
         for (name, a) in arrays {
             if let Some(k) = a.iter().position(|v| !v.is_finite()) {
@@ -103,5 +123,9 @@ impl State {
         p(&mut self.torque, order);
         p(&mut self.id, order);
         p(&mut self.kind, order);
+        if !self.x_ref.is_empty() {
+            p(&mut self.x_ref, order);
+            p(&mut self.y_ref, order);
+        }
     }
 }

@@ -75,6 +75,7 @@ pub fn model(lx: f64, ly: f64, periodic: bool) -> Model {
         },
         polylines,
         sort_every: 50,
+        skin: mechanopore_core::model::DEFAULT_SKIN,
         capsules: vec![],
     }
 }
@@ -207,6 +208,13 @@ pub const FINGERPRINT_MODES: [&str; 4] = ["dpd", "fdpd", "fdpd-walls", "capsule"
 /// `FINGERPRINT_MODES`: standard DPD and full FDPD (periodic), FDPD between walls under a body
 /// force, and the same with a 40-bead capsule.
 pub fn fingerprint_run(mode: &str, threads: usize, steps: u64) -> u64 {
+    let mut e = fingerprint_engine(mode, threads);
+    e.run(steps).expect("run");
+    fingerprint(&e)
+}
+
+/// The engine of `fingerprint_run` at step 0.
+pub fn fingerprint_engine(mode: &str, threads: usize) -> Engine {
     let mut m = model(40.0, 20.0, mode == "dpd" || mode == "fdpd");
     match mode {
         "dpd" => {
@@ -221,7 +229,5 @@ pub fn fingerprint_run(mode: &str, threads: usize, steps: u64) -> u64 {
     if mode == "capsule" {
         with_capsule(&mut m, &mut s, 20.0, 10.0, 6.0, 40);
     }
-    let mut e = engine(m, s, threads);
-    e.run(steps).expect("run");
-    fingerprint(&e)
+    engine(m, s, threads)
 }

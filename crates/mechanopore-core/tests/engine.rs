@@ -116,6 +116,90 @@ fn bitwise_restart() {
     assert_eq!(a.snapshot(), b.snapshot());
 }
 
+/// The list between rebuilds: its forces equal the brute-force oracle's at every step of a
+/// run (periodic box and walled channel), so no pair within the cutoff is ever missing.
+#[test]
+fn verlet_list_equals_brute_force_at_every_step() {
+    for periodic in [true, false] {
+        let mut m = model(12.0, 9.0, periodic);
+        m.sort_every = 1000;
+        if !periodic {
+            m.body_force = [0.1, 0.0];
+        }
+        let s = fluid(&m, 3.0, 7);
+        let mut e = engine(m, s, 2);
+        for step in 0..80 {
+            e.run(1).unwrap();
+            let (fx, fy, tq) = e.evaluate_forces();
+            let (bx, by, bt) = e.evaluate_forces_bruteforce();
+            assert!(max_rel_diff(&fx, &bx) < 1e-12, "fx {periodic} {step}");
+            assert!(max_rel_diff(&fy, &by) < 1e-12, "fy {periodic} {step}");
+            assert!(max_rel_diff(&tq, &bt) < 1e-12, "tq {periodic} {step}");
+        }
+        assert!(e.list_rebuilds() > 2, "the run rebuilt the list");
+    }
+}
+
+/// A restart between two rebuilds (the snapshot's positions differ from its reference
+/// positions, so the new engine must rebuild the old list from them) is bitwise the same; a
+/// snapshot without references still restarts (the list is rebuilt from the positions).
+#[test]
+fn bitwise_restart_between_rebuilds() {
+    let mut m = model(30.0, 10.0, false);
+    m.body_force = [0.1, 0.0];
+    let s = fluid(&m, 3.0, 17);
+    for n in [61, 93] {
+        let mut a = engine(m.clone(), s.clone(), 1);
+        a.run(n).unwrap();
+        let snap = a.snapshot();
+        assert_eq!(snap.x_ref.len(), snap.x.len());
+        assert_ne!(snap.x, snap.x_ref, "step {n} must lie between two rebuilds");
+        let mut b = Engine::new(m.clone(), snap.clone(), a.step(), 3, false).unwrap();
+        assert_eq!(b.list_rebuilds(), 1, "the restart rebuilt the saved list only");
+        assert_eq!(b.snapshot(), snap, "the restart keeps the arrays as saved");
+        a.run(n).unwrap();
+        b.run(n).unwrap();
+        assert_eq!(a.snapshot(), b.snapshot(), "restart at {n}");
+        assert_eq!(a.thermo(), b.thermo(), "restart at {n}");
+        let mut bare = snap.clone();
+        bare.x_ref.clear();
+        bare.y_ref.clear();
+        let mut c = Engine::new(m.clone(), bare, n, 1, false).unwrap();
+        c.run(10).unwrap();
+    }
+}
+
+/// The scalar paths (candidate scan and batch kernel) give the bits of the AVX2 paths.
+#[test]
+fn scalar_path_equals_simd_path() {
+    for mode in FINGERPRINT_MODES {
+        let run = |simd: bool| {
+            let mut e = fingerprint_engine(mode, 2);
+            e.set_simd(simd);
+            e.run(150).unwrap();
+            fingerprint(&e)
+        };
+        assert_eq!(run(true), run(false), "{mode}");
+    }
+}
+
+/// How often the list is rebuilt in the paper fluid (dt = 0.005, kBT = 0.1, ρ = 3, skin 0.3):
+/// printed (`--nocapture`), and checked to be far rarer than every step.
+#[test]
+fn rebuild_interval_of_the_paper_fluid() {
+    let mut m = model(40.0, 20.0, false);
+    m.body_force = [0.06, 0.0];
+    m.sort_every = 1_000_000;
+    let s = fluid(&m, 3.0, 5);
+    let mut e = engine(m, s, 2);
+    e.run(500).unwrap();
+    let r0 = e.list_rebuilds();
+    e.run(2000).unwrap();
+    let every = 2000.0 / (e.list_rebuilds() - r0) as f64;
+    println!("paper fluid: the list is rebuilt every {every:.1} steps");
+    assert!(every > 5.0, "rebuilt every {every} steps");
+}
+
 /// A particle placed inside a wall is refused with its id; NaN stops with the step and id.
 #[test]
 fn errors_name_the_particle() {

@@ -11,6 +11,7 @@ use crate::model::{LateralWeight, Model};
 use crate::neighbors::work::Work;
 use crate::parallel::{chunk, chunks, Pool};
 use crate::rng::{self, Noise};
+use crate::state::State;
 use crate::walls::Walls;
 
 /// Wall (imaginary fluid particle) parameters, physics.md §4.3.
@@ -141,16 +142,16 @@ impl<'a> WallCtx<'a> {
         }
     }
 
-    /// Adds the wall and body force of every working particle to its force, in parallel chunks
-    /// (after the pair loops); returns Σ r·F^C, summed in chunk order.
-    pub(crate) fn add_forces(&self, pool: &Pool, work: &mut Work) -> f64 {
+    /// Adds the wall and body force of every particle to its force in `work`, in parallel
+    /// chunks (after the pair loops); returns Σ r·F^C, summed in chunk order.
+    pub(crate) fn add_forces(&self, pool: &Pool, st: &State, work: &mut Work) -> f64 {
         let n = work.len();
         let out = work.force_ptrs();
         let work = &*work;
         let wall_virial: Vec<f64> = pool.map(chunks(n), |c| {
             let mut v = 0.0;
             for k in chunk(c, n) {
-                let (fx, fy, tq) = self.force(work, k, &mut v);
+                let (fx, fy, tq) = self.force(st, work, k, &mut v);
                 // SAFETY: chunks are disjoint ranges of k; pair phases are finished.
                 unsafe {
                     *out.fx.at(k) += fx;
@@ -163,19 +164,19 @@ impl<'a> WallCtx<'a> {
         wall_virial.iter().sum::<f64>()
     }
 
-    /// (fx, fy, torque) on working particle k: the body force plus one imaginary-particle force
+    /// (fx, fy, torque) on particle k (position and id from `st`, predicted velocity from `work`): the body force plus one imaginary-particle force
     /// per polyline within the wall cutoff; adds r·F^C of each to `virial`, in polyline order.
     #[inline(always)]
-    fn force(&self, work: &Work, k: usize, virial: &mut f64) -> (f64, f64, f64) {
+    fn force(&self, st: &State, work: &Work, k: usize, virial: &mut f64) -> (f64, f64, f64) {
         let (mut fx, mut fy, mut tq) = (self.bf[0], self.bf[1], 0.0);
         if self.has_walls {
-            let (px, py) = (work.x[k], work.y[k]);
+            let (px, py) = (st.x[k], st.y[k]);
             let (wall, step) = (&self.wall, self.step);
             self.walls.for_each_nearest(px, py, |near| {
                 let h = near.signed;
                 if h > 0.0 && h < wall.r_cut {
                     let (xi1, xi2) =
-                        rng::wall_noise(self.seed, self.noise, step, work.id[k], near.polyline);
+                        rng::wall_noise(self.seed, self.noise, step, st.id[k], near.polyline);
                     // relative to the wall (x − 0 = x bitwise, so walls at rest keep their bits)
                     let u = self.velocity[near.polyline as usize];
                     let f = wall_force(

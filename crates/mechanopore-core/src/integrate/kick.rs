@@ -1,5 +1,5 @@
 //! The second half-kick, v ← v + ½ Δt (F + F')/m and ω ← ω + ½ Δt (τ + τ')/I (physics.md §3),
-//! and the store of the new forces in master order.
+//! and the store of the new forces (the working arrays are in the state's order: no scatter).
 
 use super::StatePtrs;
 use crate::model::Model;
@@ -25,9 +25,8 @@ impl Kick {
         }
     }
 
-    /// Second half-kick with the new forces `w` (cell order; `order` maps a cell-order slot to
-    /// its master index), and stores them in `st`.
-    pub(crate) fn apply(&self, pool: &Pool, st: &mut State, order: &[u32], w: &Work) {
+    /// Second half-kick with the new forces `w` (the state's order), and stores them in `st`.
+    pub(crate) fn apply(&self, pool: &Pool, st: &mut State, w: &Work) {
         let n = st.len();
         let Kick {
             half_dt,
@@ -38,8 +37,8 @@ impl Kick {
         let p = StatePtrs::new(st);
         pool.for_each(chunks(n), |c| {
             for k in chunk(c, n) {
-                let i = order[k] as usize;
-                // SAFETY: order is a permutation, so each i is written by one k only.
+                let i = k;
+                // SAFETY: chunks are disjoint ranges of indices.
                 unsafe {
                     *p.vx.at(i) += half_dt * (*p.fx.at(i) + w.fx[k]) * inv_m;
                     *p.vy.at(i) += half_dt * (*p.fy.at(i) + w.fy[k]) * inv_m;
@@ -57,25 +56,13 @@ impl Kick {
     }
 }
 
-/// Stores the forces `w` (cell order) in `st` without a kick (the torque is 0 without spin).
-pub(crate) fn store_forces(st: &mut State, order: &[u32], w: &Work, spin_on: bool) {
-    for k in 0..st.len() {
-        let i = order[k] as usize;
-        st.fx[i] = w.fx[k];
-        st.fy[i] = w.fy[k];
-        st.torque[i] = if spin_on { w.tq[k] } else { 0.0 };
+/// Stores the forces `w` in `st` without a kick (the torque is 0 without spin).
+pub(crate) fn store_forces(st: &mut State, w: &Work, spin_on: bool) {
+    st.fx.copy_from_slice(&w.fx);
+    st.fy.copy_from_slice(&w.fy);
+    if spin_on {
+        st.torque.copy_from_slice(&w.tq);
+    } else {
+        st.torque.fill(0.0);
     }
-}
-
-/// The forces and torques `w` (cell order) in master order.
-pub(crate) fn master_order(order: &[u32], w: &Work) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-    let n = order.len();
-    let (mut fx, mut fy, mut tq) = (vec![0.0; n], vec![0.0; n], vec![0.0; n]);
-    for k in 0..n {
-        let i = order[k] as usize;
-        fx[i] = w.fx[k];
-        fy[i] = w.fy[k];
-        tq[i] = w.tq[k];
-    }
-    (fx, fy, tq)
 }

@@ -1,5 +1,6 @@
-//! The cell list, rebuilt every step by a counting sort: cells of at least the grid cutoff,
-//! x-major order, and the master index of each cell-order slot.
+//! The cell grid and its binning by a counting sort: cells of at least a given edge, x-major
+//! order, and the array index of each cell-order slot. The walls classify the cells of the grid
+//! cutoff (`Grid::new`); the Verlet list bins on cells of the list cutoff (`Grid::with_edge`).
 
 use crate::model::Model;
 use crate::parallel::{Pool, Strips, SyncPtr};
@@ -28,9 +29,23 @@ impl Grid {
         }
     }
 
+    /// Cells of at least `edge`, which must be at most lx / 3 (and ly / 3 when y is periodic):
+    /// at least three columns (and rows when periodic), so that the half stencil never meets a
+    /// cell twice.
+    pub(crate) fn with_edge(model: &Model, edge: f64) -> Grid {
+        let ncx = ((model.lx / edge).floor() as usize).max(3);
+        let ncy = ((model.ly / edge).floor() as usize).max(if model.periodic_y { 3 } else { 1 });
+        Grid {
+            ncx,
+            ncy,
+            inv_csx: ncx as f64 / model.lx,
+            inv_csy: ncy as f64 / model.ly,
+        }
+    }
+
     /// The cell of a point of the box (clamped into the grid; x-major).
     #[inline(always)]
-    fn cell(&self, x: f64, y: f64) -> usize {
+    pub(crate) fn cell(&self, x: f64, y: f64) -> usize {
         let cx = ((x * self.inv_csx) as isize).clamp(0, self.ncx as isize - 1) as usize;
         let cy = ((y * self.inv_csy) as isize).clamp(0, self.ncy as isize - 1) as usize;
         cx * self.ncy + cy
@@ -44,18 +59,17 @@ pub(crate) struct CellList {
     pub strips: Strips,
     /// First cell-order slot of each cell, then the end (`ncx · ncy + 1` entries).
     pub cell_start: Vec<u32>,
-    /// Master index of each cell-order slot.
+    /// Array index of each cell-order slot.
     pub order: Vec<u32>,
-    /// Cell of each master index (scratch of `bin`).
+    /// Cell of each array index (scratch of `bin`).
     cell_of: Vec<u32>,
     /// Per-thread cell counts of the binning, then their first slots (`bin`).
     hist: Vec<u32>,
 }
 
 impl CellList {
-    /// The grid of a model, for `n` particles (binned by `bin`).
-    pub(crate) fn new(model: &Model, n: usize) -> CellList {
-        let grid = Grid::new(model);
+    /// The cells of `grid`, for `n` particles (binned by `bin`).
+    pub(crate) fn new(grid: Grid, n: usize) -> CellList {
         CellList {
             grid,
             strips: Strips::new(grid.ncx),

@@ -64,25 +64,26 @@ impl LongPairs {
         self.ids.is_empty()
     }
 
-    /// Adds the long-pair forces to `work` (`sorted` maps an identifier to its cell-order slot;
-    /// `params` is the full table); returns Σ r·F^C.
+    /// Adds the long-pair forces to `work` (`index` maps an identifier to its array index;
+    /// positions from `st`, predicted velocities from `work`; `params` is the full table);
+    /// returns Σ r·F^C.
     pub(crate) fn add_forces(
         &self,
         m: &Model,
         params: &[PairParams],
         beads: &Beads,
         step: u64,
-        sorted: impl Fn(u32) -> usize,
+        index: impl Fn(u32) -> usize,
+        st: &State,
         work: &mut Work,
     ) -> f64 {
+        let State {
+            x, y, id, kind, ..
+        } = st;
         let Work {
-            x,
-            y,
             vx,
             vy,
             spin,
-            id,
-            kind,
             fx: afx,
             fy: afy,
             tq: atq,
@@ -90,7 +91,7 @@ impl LongPairs {
         let domain = Domain::of(m);
         let nk = self.nk;
         let mut virial = 0.0;
-        let idx: Vec<usize> = self.ids.iter().map(|&id| sorted(id)).collect();
+        let idx: Vec<usize> = self.ids.iter().map(|&id| index(id)).collect();
         for a in 0..idx.len() {
             let i = idx[a];
             let ki = kind[i] as usize;

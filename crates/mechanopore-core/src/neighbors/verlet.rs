@@ -1,0 +1,544 @@
+//! The Verlet neighbour list with a skin, and its pair loop: every pair within the grid cutoff
+//! once, in a fixed order, on the state arrays themselves.
+//!
+//! **Rebuild.** The particles are binned on cells of at least the list cutoff
+//! r_list = r_grid + skin (`cells.rs`, x-major), the state arrays are permuted into that cell
+//! order, and for each particle i the half stencil of its cell — its own cell from i + 1, then
+//! (cx, cy+1), (cx+1, cy−1), (cx+1, cy), (cx+1, cy+1) — is walked and every j with
+//! |r_i − r_j| < r_list (through the stencil's periodic shift) is listed, in that order. The
+//! positions of the rebuild are kept in `State::x_ref`, `y_ref`.
+//!
+//! **Rule.** The list is rebuilt when some particle has moved more than skin/2 (minimum image)
+//! since the last rebuild — then every pair closer than r_grid now was closer than r_list at the
+//! rebuild, so the list still holds every interacting pair — and at every step that is a
+//! multiple of `Model::sort_every`. The test is a max reduction over fixed chunks, so it does not
+//! depend on the thread count. A box too small for three list cells shrinks the skin (to at
+//! least 0: then the list is rebuilt whenever anything moved).
+//!
+//! **Restart.** The list is a function of the reference positions and the array order only: an
+//! engine built from a snapshot that carries `x_ref`, `y_ref` bins the references (already in
+//! cell order, so the stable sort keeps the order) and rebuilds the very same list, so that a
+//! run continues bitwise between two rebuilds. Without references the engine rebuilds from the
+//! positions.
+//!
+//! **Strips.** The pairs of particle i belong to the strip of i's cell column at the rebuild
+//! (`parallel::Strips`). The arrays are in x-major cell order, so a strip's particles are one
+//! index range, and its pairs' j lie in that range or in the first column of the next strip (as
+//! indices, whatever the particles did since). So the even strips run in parallel, then the odd
+//! ones, and each force slot receives its terms in the same order on any thread count.
+//!
+//! **Evaluation.** Each listed pair takes the minimum image of r_i − r_j (a compare and a
+//! select per axis: |r_i − r_j| < lx since positions lie in [0, lx)), is accepted when
+//! 0 < r² < the largest grid cutoff², and is compacted branch-free into a batch whose noise and
+//! forces `pairs` evaluates (SIMD where the CPU has AVX2). The AVX2 candidate scan gathers four
+//! listed j at a time and computes the same dx, dy, r² with the same IEEE operations as the
+//! scalar loop, and pushes the accepted lanes in list order, so both paths make the same
+//! batches and trajectories do not depend on the CPU.
+
+use super::cells::{CellList, Grid};
+use super::work::{ForcePtrs, Work, LANES};
+use crate::domain::Domain;
+use crate::forces::PairParams;
+use crate::model::Model;
+use crate::pairs::{self, PairBatch, PairEnv, PairOut, BATCH};
+use crate::parallel::{chunk, chunks, Pool};
+use crate::rng::Noise;
+use crate::state::State;
+
+/// What the pair loop needs besides the particles and the list.
+pub(crate) struct PairSetup<'a> {
+    pub domain: Domain,
+    /// The grid table (long pairs masked), `nk × nk`.
+    pub params: &'a [PairParams],
+    pub nk: usize,
+    pub seed: u32,
+    pub step: u64,
+    pub noise: Noise,
+    /// Whether any kind pair has γ⊥ > 0 (full FDPD; otherwise the Groot–Warren kernel).
+    pub transverse: bool,
+    /// Whether to take the AVX2 paths where the CPU has them (false forces the scalar paths).
+    pub simd: bool,
+}
+
+/// The list of one strip: particles `i0..i1`; the neighbours of i are
+/// `j[start[i − i0] .. start[i − i0 + 1]]`. `j` carries `LANES` padding entries (index 0) so
+/// that the vector scan may load whole registers past the end (those lanes are masked off).
+#[derive(Debug, Clone, Default)]
+struct StripList {
+    i0: usize,
+    i1: usize,
+    start: Vec<u32>,
+    j: Vec<u32>,
+}
+
+/// The neighbour list, its cells and its rebuild rule.
+pub(crate) struct VerletList {
+    cells: CellList,
+    /// The list cutoff r_grid + skin (the skin shrunk where the box is small).
+    r_list: f64,
+    /// The squared displacement beyond which the list is rebuilt ((skin/2)², a hair less).
+    rebuild_disp2: f64,
+    strips: Vec<StripList>,
+    /// Rebuilds since this list was made.
+    rebuilds: u64,
+    domain: Domain,
+}
+
+/// The minimum image of a coordinate difference `d` in (−l, l) (`h` = l/2).
+#[inline(always)]
+fn image(d: f64, l: f64, h: f64) -> f64 {
+    if d > h {
+        d - l
+    } else if d < -h {
+        d + l
+    } else {
+        d
+    }
+}
+
+impl VerletList {
+    /// The list of a model for `n` particles (empty until `rebuild`).
+    pub(crate) fn new(model: &Model, n: usize) -> VerletList {
+        let cut = model.grid_cutoff();
+        let mut r_list = (cut + model.skin).min(model.lx / 3.0);
+        if model.periodic_y {
+            r_list = r_list.min(model.ly / 3.0);
+        }
+        let skin = (r_list - cut).max(0.0);
+        // a hair below skin/2, so that the round-off of the cell assignment never matters
+        let half = (0.5 * skin - 1e-9 * r_list).max(0.0);
+        let grid = Grid::with_edge(model, r_list);
+        VerletList {
+            cells: CellList::new(grid, n),
+            r_list,
+            rebuild_disp2: half * half,
+            strips: Vec::new(),
+            rebuilds: 0,
+            domain: Domain::of(model),
+        }
+    }
+
+    /// Rebuilds since this list was made.
+    pub(crate) fn rebuilds(&self) -> u64 {
+        self.rebuilds
+    }
+
+    /// Whether some particle moved more than skin/2 since the last rebuild (or there are no
+    /// reference positions).
+    pub(crate) fn needs_rebuild(&self, pool: &Pool, st: &State, d: Domain) -> bool {
+        let n = st.len();
+        if st.x_ref.len() != n || self.strips.is_empty() {
+            return true;
+        }
+        let (hx, hy) = (0.5 * d.lx, 0.5 * d.ly);
+        let periodic_y = d.periodic_y;
+        let max = pool.map(chunks(n), |c| {
+            let mut m = 0.0f64;
+            for i in chunk(c, n) {
+                let dx = image(st.x[i] - st.x_ref[i], d.lx, hx);
+                let dy = st.y[i] - st.y_ref[i];
+                let dy = if periodic_y { image(dy, d.ly, hy) } else { dy };
+                m = m.max(dx * dx + dy * dy);
+            }
+            m
+        });
+        max.into_iter().fold(0.0, f64::max) > self.rebuild_disp2
+    }
+
+    /// Sorts `st` into the cell order of its positions (`from_ref`: of its reference
+    /// positions, which are kept) and lists the pairs; without `from_ref` the positions become
+    /// the references. The caller re-indexes the identifiers (the arrays moved).
+    pub(crate) fn rebuild(&mut self, pool: &Pool, threads: usize, st: &mut State, from_ref: bool) {
+        if from_ref {
+            self.cells.bin(pool, threads, &st.x_ref, &st.y_ref);
+        } else {
+            self.cells.bin(pool, threads, &st.x, &st.y);
+        }
+        let order = &self.cells.order;
+        if order.iter().enumerate().any(|(k, &i)| i as usize != k) {
+            st.permute(order);
+        }
+        if !from_ref {
+            st.x_ref.clone_from(&st.x);
+            st.y_ref.clone_from(&st.y);
+        }
+        let (xr, yr) = (st.x_ref.as_slice(), st.y_ref.as_slice());
+        let strips = self
+            .cells
+            .strips
+            .map(pool, |c0, c1| self.list_strip(c0, c1, xr, yr));
+        self.strips = strips;
+        self.rebuilds += 1;
+    }
+
+    /// The list of the particles in cell columns [c0, c1) (positions of the rebuild).
+    fn list_strip(&self, c0: usize, c1: usize, x: &[f64], y: &[f64]) -> StripList {
+        let g = self.cells.grid;
+        let cs = &self.cells.cell_start;
+        let (box_x, box_y, periodic_y) = (self.domain.lx, self.domain.ly, self.domain.periodic_y);
+        let r2 = self.r_list * self.r_list;
+        let (i0, i1) = (cs[c0 * g.ncy] as usize, cs[c1 * g.ncy] as usize);
+        let mut start = Vec::with_capacity(i1 - i0 + 1);
+        let mut j = Vec::with_capacity(10 * (i1 - i0) + LANES);
+        for cx in c0..c1 {
+            let (cxn, sxn) = if cx + 1 == g.ncx {
+                (0, box_x)
+            } else {
+                (cx + 1, 0.0)
+            };
+            for cy in 0..g.ncy {
+                let c = cx * g.ncy + cy;
+                let (s0, s1) = (cs[c] as usize, cs[c + 1] as usize);
+                if s0 == s1 {
+                    continue;
+                }
+                let up = if cy + 1 < g.ncy {
+                    Some((cy + 1, 0.0))
+                } else if periodic_y {
+                    Some((0, box_y))
+                } else {
+                    None
+                };
+                let down = if cy > 0 {
+                    Some((cy - 1, 0.0))
+                } else if periodic_y {
+                    Some((g.ncy - 1, -box_y))
+                } else {
+                    None
+                };
+                let stencil = [
+                    up.map(|(y, sy)| (cx, y, 0.0, sy)),
+                    down.map(|(y, sy)| (cxn, y, sxn, sy)),
+                    Some((cxn, cy, sxn, 0.0)),
+                    up.map(|(y, sy)| (cxn, y, sxn, sy)),
+                ];
+                for i in s0..s1 {
+                    start.push(j.len() as u32);
+                    for k in i + 1..s1 {
+                        let (dx, dy) = (x[i] - x[k], y[i] - y[k]);
+                        if dx * dx + dy * dy < r2 {
+                            j.push(k as u32);
+                        }
+                    }
+                    for (ncx, ncy, sx, sy) in stencil.into_iter().flatten() {
+                        let n = ncx * g.ncy + ncy;
+                        let (xi, yi) = (x[i] - sx, y[i] - sy);
+                        for k in cs[n] as usize..cs[n + 1] as usize {
+                            let (dx, dy) = (xi - x[k], yi - y[k]);
+                            if dx * dx + dy * dy < r2 {
+                                j.push(k as u32);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        start.push(j.len() as u32);
+        debug_assert_eq!(start.len(), i1 - i0 + 1);
+        j.extend([0; LANES]);
+        StripList { i0, i1, start, j }
+    }
+}
+
+/// For a 4-bit lane mask, the 32-bit lane indices that move the selected 64-bit lanes to the
+/// front in order (`COMPRESS64`) or the selected 32-bit lanes 0..4 (`COMPRESS32`).
+#[cfg(target_arch = "x86_64")]
+const COMPRESS64: [[u32; 8]; 16] = compress_table(true);
+#[cfg(target_arch = "x86_64")]
+const COMPRESS32: [[u32; 8]; 16] = compress_table(false);
+
+#[cfg(target_arch = "x86_64")]
+const fn compress_table(wide: bool) -> [[u32; 8]; 16] {
+    let mut t = [[0u32; 8]; 16];
+    let mut m = 0;
+    while m < 16 {
+        let mut k = 0;
+        let mut lane = 0;
+        while lane < 4 {
+            if m & (1 << lane) != 0 {
+                if wide {
+                    t[m][2 * k] = 2 * lane as u32;
+                    t[m][2 * k + 1] = 2 * lane as u32 + 1;
+                } else {
+                    t[m][k] = lane as u32;
+                }
+                k += 1;
+            }
+            lane += 1;
+        }
+        m += 1;
+    }
+    t
+}
+
+/// Read-only context of the pair loop.
+struct PairCtx<'a> {
+    x: &'a [f64],
+    y: &'a [f64],
+    id: &'a [u32],
+    kind: &'a [u8],
+    w: &'a Work,
+    lx: f64,
+    ly: f64,
+    periodic_y: bool,
+    params: &'a [PairParams],
+    nk: usize,
+    r2_max: f64,
+    seed: u32,
+    step: u64,
+    noise: Noise,
+    simd: bool,
+}
+
+struct Batch {
+    i: [u32; BATCH],
+    j: [u32; BATCH],
+    p: PairBatch,
+    out: PairOut,
+}
+
+impl VerletList {
+    /// Adds the pair forces of the list to `work.fx`, `fy`, `tq` (positions, identifiers and
+    /// kinds from `st`, predicted velocities from `work`): the strips in two phases (even strips
+    /// in parallel, then odd ones); returns Σ r·F^C, summed in strip order.
+    pub(crate) fn add_pair_forces(
+        &self,
+        pool: &Pool,
+        st: &State,
+        work: &mut Work,
+        s: &PairSetup,
+    ) -> f64 {
+        // the scan accepts pairs within the largest cutoff of the grid table (long pairs are
+        // masked there, so they must not widen it)
+        let r2_max = s
+            .params
+            .iter()
+            .map(|p| p.r_cut * p.r_cut)
+            .fold(0.0, f64::max);
+        let out = work.force_ptrs();
+        let ctx = PairCtx {
+            x: &st.x,
+            y: &st.y,
+            id: &st.id,
+            kind: &st.kind,
+            w: work,
+            lx: s.domain.lx,
+            ly: s.domain.ly,
+            periodic_y: s.domain.periodic_y,
+            params: s.params,
+            nk: s.nk,
+            r2_max,
+            seed: s.seed,
+            step: s.step,
+            noise: s.noise,
+            simd: s.simd && pairs::have_avx2(),
+        };
+        let transverse = s.transverse;
+        let strips = &self.strips;
+        let strip_virial = self.cells.strips.run(pool, |k| {
+            if transverse {
+                ctx.strip::<true>(&strips[k], &out)
+            } else {
+                ctx.strip::<false>(&strips[k], &out)
+            }
+        });
+        strip_virial.iter().sum()
+    }
+}
+
+impl<'a> PairCtx<'a> {
+    /// Evaluates the batched pairs (noise and kernel in `pairs`, SIMD where allowed), then the
+    /// scatter in lane order.
+    #[inline(always)]
+    fn flush<const T: bool>(&self, b: &mut Batch, out: &ForcePtrs, virial: &mut f64) {
+        let w = self.w;
+        let n = b.p.n;
+        for l in 0..n {
+            let (i, j) = (b.i[l] as usize, b.j[l] as usize);
+            let (a, c) = (self.id[i], self.id[j]);
+            b.p.id_lo[l] = a.min(c);
+            b.p.id_hi[l] = a.max(c);
+            b.p.kp[l] = (self.kind[i] as usize * self.nk + self.kind[j] as usize) as u32;
+            b.p.dvx[l] = w.vx[i] - w.vx[j];
+            b.p.dvy[l] = w.vy[i] - w.vy[j];
+            b.p.wbar[l] = 0.5 * (w.spin[i] + w.spin[j]);
+        }
+        let env = PairEnv {
+            params: self.params,
+            seed: self.seed,
+            step: self.step,
+            noise: self.noise,
+        };
+        pairs::evaluate::<T>(&env, &b.p, &mut b.out, self.simd);
+        let f = &b.out;
+        for l in 0..n {
+            let (i, j) = (b.i[l] as usize, b.j[l] as usize);
+            *virial += f.vir[l];
+            // SAFETY: i lies in the running strip's index range and j in it or in the first
+            // column of the next strip (module docs); no strip running now touches them.
+            unsafe {
+                *out.fx.at(i) += f.fx[l];
+                *out.fy.at(i) += f.fy[l];
+                *out.fx.at(j) -= f.fx[l];
+                *out.fy.at(j) -= f.fy[l];
+                if T {
+                    *out.tq.at(i) += f.tq[l];
+                    *out.tq.at(j) += f.tq[l];
+                }
+            }
+        }
+        b.p.n = 0;
+    }
+
+    /// Appends the pair when 0 < r² < the largest cutoff² (branch-free compaction).
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn push<const T: bool>(
+        &self,
+        b: &mut Batch,
+        out: &ForcePtrs,
+        virial: &mut f64,
+        i: usize,
+        j: usize,
+        dx: f64,
+        dy: f64,
+    ) {
+        let r2 = dx * dx + dy * dy;
+        let l = b.p.n;
+        b.i[l] = i as u32;
+        b.j[l] = j as u32;
+        b.p.dx[l] = dx;
+        b.p.dy[l] = dy;
+        b.p.r2[l] = r2;
+        b.p.n += (r2 < self.r2_max && r2 > 0.0) as usize;
+        if b.p.n == BATCH {
+            self.flush::<T>(b, out, virial);
+        }
+    }
+
+    /// All listed pairs of a strip, in list order; returns Σ r·F^C.
+    fn strip<const T: bool>(&self, l: &StripList, out: &ForcePtrs) -> f64 {
+        let mut virial = 0.0;
+        let mut b = Batch {
+            i: [0; BATCH],
+            j: [0; BATCH],
+            p: PairBatch::default(),
+            out: PairOut::default(),
+        };
+        let (hx, hy) = (0.5 * self.lx, 0.5 * self.ly);
+        for i in l.i0..l.i1 {
+            let (a, e) = (l.start[i - l.i0] as usize, l.start[i - l.i0 + 1] as usize);
+            if a == e {
+                continue;
+            }
+            #[cfg(target_arch = "x86_64")]
+            if self.simd {
+                // SAFETY: simd is set only when the CPU has AVX2; `j` holds LANES padding
+                // entries past e, all valid indices.
+                unsafe { self.scan_avx2::<T>(&mut b, out, &mut virial, i, &l.j, a, e) };
+                continue;
+            }
+            let (xi, yi) = (self.x[i], self.y[i]);
+            for &j in &l.j[a..e] {
+                let j = j as usize;
+                let dx = image(xi - self.x[j], self.lx, hx);
+                let dy = yi - self.y[j];
+                let dy = if self.periodic_y {
+                    image(dy, self.ly, hy)
+                } else {
+                    dy
+                };
+                self.push::<T>(&mut b, out, &mut virial, i, j, dx, dy);
+            }
+        }
+        self.flush::<T>(&mut b, out, &mut virial);
+        virial
+    }
+
+    /// The neighbours `js[a..e]` of i four at a time: the same dx, dy (minimum image by
+    /// compare and select), r² and acceptance per lane as the scalar loop, the accepted lanes
+    /// pushed in list order (so the batch is exactly the scalar path's).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn scan_avx2<const T: bool>(
+        &self,
+        b: &mut Batch,
+        out: &ForcePtrs,
+        virial: &mut f64,
+        i: usize,
+        js: &[u32],
+        a: usize,
+        e: usize,
+    ) {
+        use std::arch::x86_64::*;
+        let (xi, yi) = (_mm256_set1_pd(self.x[i]), _mm256_set1_pd(self.y[i]));
+        let (lx, hx) = (_mm256_set1_pd(self.lx), _mm256_set1_pd(0.5 * self.lx));
+        let (nhx, ly) = (_mm256_set1_pd(-0.5 * self.lx), _mm256_set1_pd(self.ly));
+        let (hy, nhy) = (_mm256_set1_pd(0.5 * self.ly), _mm256_set1_pd(-0.5 * self.ly));
+        let r2max = _mm256_set1_pd(self.r2_max);
+        let zero = _mm256_setzero_pd();
+        let (px, py) = (self.x.as_ptr(), self.y.as_ptr());
+        let iv = _mm_set1_epi32(i as i32);
+        // the scalar `image`: d − l where d > h, d + l where d < −h (exclusive), else d
+        let img = |d: __m256d, l: __m256d, h: __m256d, nh: __m256d| {
+            let hi = _mm256_cmp_pd::<_CMP_GT_OQ>(d, h);
+            let lo = _mm256_cmp_pd::<_CMP_LT_OQ>(d, nh);
+            let r = _mm256_blendv_pd(d, _mm256_add_pd(d, l), lo);
+            _mm256_blendv_pd(r, _mm256_sub_pd(d, l), hi)
+        };
+        let mut k = a;
+        while k < e {
+            // SAFETY: k < e and js holds LANES entries past e, every one a valid index < n.
+            let jv = _mm_loadu_si128(js.as_ptr().add(k) as *const __m128i);
+            let xj = _mm256_i32gather_pd::<8>(px, jv);
+            let yj = _mm256_i32gather_pd::<8>(py, jv);
+            let dx = img(_mm256_sub_pd(xi, xj), lx, hx, nhx);
+            let dy = _mm256_sub_pd(yi, yj);
+            let dy = if self.periodic_y {
+                img(dy, ly, hy, nhy)
+            } else {
+                dy
+            };
+            let r2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+            let ok = _mm256_and_pd(
+                _mm256_cmp_pd::<_CMP_LT_OQ>(r2, r2max),
+                _mm256_cmp_pd::<_CMP_GT_OQ>(r2, zero),
+            );
+            let left = e - k;
+            let tail = if left >= LANES {
+                0xF
+            } else {
+                (1u32 << left) - 1
+            };
+            let bits = (_mm256_movemask_pd(ok) as u32 & tail) as usize;
+            // compress the accepted lanes to the front, in lane order, and append all four
+            // (the batch has room: it is flushed while fewer than LANES slots are left)
+            let perm64 = _mm256_loadu_si256(COMPRESS64[bits].as_ptr() as *const __m256i);
+            let perm32 = _mm256_loadu_si256(COMPRESS32[bits].as_ptr() as *const __m256i);
+            let l = b.p.n;
+            // SAFETY: l + LANES <= BATCH (flush below keeps it so); the stores stay in the arrays.
+            let st = |dst: *mut f64, v: __m256d| {
+                let v = _mm256_castsi256_pd(_mm256_permutevar8x32_epi32(
+                    _mm256_castpd_si256(v),
+                    perm64,
+                ));
+                _mm256_storeu_pd(dst, v);
+            };
+            st(b.p.dx.as_mut_ptr().add(l), dx);
+            st(b.p.dy.as_mut_ptr().add(l), dy);
+            st(b.p.r2.as_mut_ptr().add(l), r2);
+            let jc = _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(
+                _mm256_castsi128_si256(jv),
+                perm32,
+            ));
+            _mm_storeu_si128(b.j.as_mut_ptr().add(l) as *mut __m128i, jc);
+            _mm_storeu_si128(b.i.as_mut_ptr().add(l) as *mut __m128i, iv);
+            b.p.n = l + bits.count_ones() as usize;
+            if b.p.n > BATCH - LANES {
+                self.flush::<T>(b, out, virial);
+            }
+            k += LANES;
+        }
+    }
+}
