@@ -14,7 +14,7 @@ A config file looks like::
     [[channel.walls]]     # only for kind = "polylines": points, fluid_side, closed
     [integrator]          # dt, lambda, noise, spin
     [flow]                # body_force, body_force_y
-    [run]                 # steps, seed, threads, output cadences, soft start, sort_every
+    [run]                 # steps, seed, threads, output cadences, soft start, sort_every, skin
 
 Validation is strict: unknown keys are rejected, numbers must be numbers (TOML integers are
 accepted for floats; floats are not accepted for integers), NaN and infinities are rejected, and
@@ -460,7 +460,19 @@ class RunSettings(_Section):
     soft_start_dt_factor: float = Field(
         0.1, gt=0, le=1, description="Time-step factor during the soft start (0 < f <= 1)."
     )
-    sort_every: int = Field(50, ge=1, description="Particle re-sorting interval (cache locality).")
+    sort_every: int = Field(
+        50,
+        ge=1,
+        description="Longest interval between two rebuilds of the neighbour list, which sort the "
+        "particles by cell (the list is also rebuilt when a particle moved more than skin/2).",
+    )
+    skin: float = Field(
+        0.3,
+        gt=0,
+        description="Verlet skin of the neighbour list (rc): pairs within the cutoff + skin are "
+        "listed, and the list is rebuilt when a particle moved more than skin/2. Speed only: the "
+        "forces do not depend on it.",
+    )
 
 
 class CapsuleConfig(_Section):
@@ -782,7 +794,7 @@ class RunConfig(_Section):
              "spin", "seed", "body_force": [fx, fy], "kinds": ["fluid"],
              "pairs": [{"kind_a", "kind_b", "a", "gamma_par", "gamma_perp", "r_cut"}],
              "wall": {"a", "gamma_par", "gamma_perp", "alpha", "r_cut", "lateral_weight"},
-             "polylines": [{"points", "fluid_side", "closed"}, ...], "sort_every"}
+             "polylines": [{"points", "fluid_side", "closed"}, ...], "sort_every", "skin"}
 
         Args:
             seed: the seed to run with (``run.seed`` is not used here), 0 <= seed < 2**32.
@@ -830,6 +842,7 @@ class RunConfig(_Section):
                 for pl, v in zip(geometry.wall_polylines(ch), self._wall_velocities(), strict=True)
             ],
             "sort_every": int(self.run.sort_every),
+            "skin": float(self.run.skin),
         }
 
 

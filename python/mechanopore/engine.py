@@ -32,9 +32,27 @@ from mechanopore import _core
 
 #: The engine's state arrays, in the order ``_core.Engine`` takes them.
 STATE_KEYS = ("x", "y", "vx", "vy", "spin", "id", "kind")
-#: What a checkpoint keeps of the engine: the state and the forces of the last step (the
-#: modified velocity-Verlet scheme starts a step from them, so a resume is bitwise).
-CHECKPOINT_KEYS = ("x", "y", "vx", "vy", "spin", "fx", "fy", "torque", "id", "kind")
+#: What a checkpoint keeps of the engine: the state, the forces of the last step (the
+#: modified velocity-Verlet scheme starts a step from them) and the positions of the last
+#: neighbour-list rebuild (``x_ref``, ``y_ref``: the engine rebuilds that very list from them),
+#: so a resume is bitwise.
+CHECKPOINT_KEYS = (
+    "x",
+    "y",
+    "vx",
+    "vy",
+    "spin",
+    "fx",
+    "fy",
+    "torque",
+    "id",
+    "kind",
+    "x_ref",
+    "y_ref",
+)
+#: The reference positions of the neighbour list (optional: without them the engine rebuilds
+#: its list from the positions, e.g. after capsules were inserted).
+REF_KEYS = ("x_ref", "y_ref")
 #: Longest chunk between two returns to Python, in particle-steps (keeps Ctrl-C responsive).
 CHUNK_PARTICLE_STEPS = 4_000_000
 
@@ -72,10 +90,14 @@ def make_engine(
     """A ``_core.Engine`` of ``model`` (the engine-model dict) at ``state``.
 
     ``forces``: start from the state's ``fx``, ``fy``, ``torque`` (a checkpoint's) instead of
-    computing them, which a bitwise resume needs."""
+    computing them, which a bitwise resume needs. The state's ``x_ref``, ``y_ref`` (a
+    checkpoint's, the positions of the last neighbour-list rebuild) are passed when it has both,
+    which a bitwise resume also needs; a state without them gets a list of its positions."""
     kw = {}
     if forces:
         kw = {"fx": state["fx"], "fy": state["fy"], "torque": state["torque"]}
+    if all(k in state for k in REF_KEYS):
+        kw.update({k: np.asarray(state[k], dtype=np.float64) for k in REF_KEYS})
     try:
         return _core.Engine(
             json.dumps(model),

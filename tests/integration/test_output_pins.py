@@ -2,8 +2,10 @@
 same bits, whichever Python code drives the engine (issue 9: "the study's outputs are unchanged
 for the same seed, same numbers before and after").
 
-The hashes were taken at commit 751498b (trajectory version 2), before the one driver and its
-observers replaced the two engine loops of ``Simulation`` and ``run_transit``; they held after.
+The hashes were first taken at commit 751498b (trajectory version 2), before the one driver and
+its observers replaced the two engine loops of ``Simulation`` and ``run_transit``; they held
+after. They were re-pinned for trajectory version 3 (the Verlet neighbour list); the transit's
+frame times, steps and inside counts kept their hashes, the bead and centre positions did not.
 They change only with the engine's trajectory (re-pin them together with
 ``crates/mechanopore-core/tests/fingerprint.rs`` and a ``TRAJECTORY_VERSION`` bump) or with a
 deliberate change of the protocol, said in docs/decisions.md."""
@@ -24,12 +26,12 @@ from mechanopore.studies.paper import study_runs
 TRANSIT_PINS = {
     "time": "8dd490c89ff527c7",
     "step": "e26aeac9304893d7",
-    "beads": "e387814faf7466ed",
-    "centre": "cb580e84b2b971ab",
+    "beads": "ab97a083b091c62c",
+    "centre": "aaa36e91ad9e9bfb",
     "n_inside": "c0789c317b1c392f",
     "n_wrong_side": "ddaa86e8c6cd19b5",
 }
-RUN_PINS = {"thermo": "eaf23c432e95c28e", "x": "e5e966da14cc1393", "fields": "a06ca8863636cec1"}
+RUN_PINS = {"thermo": "ea93d77b193120b8", "x": "a2a76ca8a4133d4b", "fields": "8e67a3aba3e0e99d"}
 
 
 def _h(data: bytes) -> str:
@@ -37,7 +39,7 @@ def _h(data: bytes) -> str:
 
 
 pytestmark = pytest.mark.skipif(
-    _core.TRAJECTORY_VERSION != 2, reason="pinned at trajectory version 2: re-pin"
+    _core.TRAJECTORY_VERSION != 3, reason="pinned at trajectory version 3: re-pin"
 )
 
 

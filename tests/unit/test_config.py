@@ -43,6 +43,7 @@ TOP_KEYS = {
     "wall",
     "polylines",
     "sort_every",
+    "skin",
 }
 PAIR_KEYS = {"kind_a", "kind_b", "a", "gamma_par", "gamma_perp", "r_cut"}
 WALL_KEYS = {"a", "gamma_par", "gamma_perp", "alpha", "r_cut", "lateral_weight"}
@@ -94,6 +95,7 @@ def test_defaults_are_the_papers_values():
     assert cfg.run.seed is None
     assert cfg.run.threads == 1
     assert cfg.run.sort_every == 50
+    assert cfg.run.skin == 0.3
     assert parse_config({}) == cfg
 
 
@@ -324,6 +326,7 @@ def test_engine_model_straight():
         },
     ]
     assert model["sort_every"] == 50
+    assert model["skin"] == 0.3
 
 
 def test_engine_model_constriction():
@@ -436,3 +439,10 @@ def test_transit_folder_of_another_engine_version_is_refused(tmp_path, monkeypat
     monkeypatch.setattr(transit, "trajectory_version", lambda: _core.TRAJECTORY_VERSION + 1)
     assert transit.flow_cache_key(cfg) != keys[0]
     assert transit.quiescent_cache_key(cfg) != keys[1]
+
+
+@pytest.mark.parametrize("skin", [0.0, -0.3, math.nan, math.inf])
+def test_skin_must_be_finite_and_positive(skin):
+    with pytest.raises(ConfigError) as info:
+        parse_config({"run": {"skin": skin}})
+    assert "run.skin" in str(info.value)

@@ -454,13 +454,7 @@ impl Engine {
     /// Computes the predicted velocities (ṽ = v + λΔt F/m; `lambda_dt` = λΔt) and evaluates
     /// all forces into `work.f*` (the state's order) through the current list.
     fn compute_forces(&mut self, lambda_dt: f64) {
-        predict(
-            &self.pool,
-            &self.st,
-            &self.model,
-            lambda_dt,
-            &mut self.work,
-        );
+        predict(&self.pool, &self.st, &self.model, lambda_dt, &mut self.work);
         let setup = PairSetup {
             domain: Domain::of(&self.model),
             params: &self.grid_params,

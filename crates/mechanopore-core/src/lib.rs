@@ -13,8 +13,8 @@
 //! r × (ω ẑ) = ω (r_y, −r_x); e⊥ = (−e_y, e_x).
 //!
 //! Layout, by physical role: `engine.rs` orchestrates a step; `integrate/` (drift, predictor,
-//! kick), `neighbors/` (cell list, pair loop, long pairs), `forces/` (FDPD and wall kernels),
-//! `pairs.rs` (the batched, SIMD evaluation of the cell list's pairs), `walls/` (geometry, the
+//! kick), `neighbors/` (cell binning, the Verlet list and its pair loop, long pairs), `forces/` (FDPD and wall kernels),
+//! `pairs.rs` (the batched, SIMD evaluation of the list's pairs), `walls/` (geometry, the
 //! crossing rule), `membranes/` (one file per elastic term, the bead table, the bounce-back),
 //! `domain.rs` (minimum image, wrapping), `parallel.rs` (pool, chunks, strips), `rng.rs` (every
 //! random stream), `oracle.rs` (the brute-force reference of the tests).
@@ -22,7 +22,7 @@
 //! Lint policy: `needless_range_loop` is allowed crate-wide (see below). `unsafe` is denied
 //! crate-wide and allowed only on the modules that write disjoint index ranges from parallel
 //! tasks through `parallel::SyncPtr` or run an AVX2 path: `parallel.rs`, `neighbors/cells.rs`
-//! (binning), `neighbors/traversal.rs` (the strips' scatter and the AVX2 candidate scan),
+//! (binning), `neighbors/verlet.rs` (the strips' scatter and the AVX2 candidate scan),
 //! `integrate/predict.rs`, `integrate/drift.rs`, `integrate/kick.rs` and `forces/wall.rs` (the
 //! per-chunk writes) and `pairs.rs` (the AVX2 kernel). Each use states why its indices are
 //! disjoint or why the CPU has the feature. clippy's `too_many_arguments` is allowed on the force
@@ -65,7 +65,10 @@ pub mod walls;
 ///   inserted with their interior filled at the fluid's density (`capsule.interior`), and the
 ///   impermeable membrane and bending exist. Bumped so that runs, checkpoints and caches made
 ///   with the old insertion are never reused as this protocol's.
-pub const TRAJECTORY_VERSION: u32 = 2;
+/// - 3: the Verlet neighbour list with a skin (`neighbors/verlet.rs`): the pairs are summed in
+///   the list's order and the arrays are sorted at each rebuild, which changes the bits of every
+///   trajectory (not its statistics); checkpoints carry the reference positions `x_ref`, `y_ref`.
+pub const TRAJECTORY_VERSION: u32 = 3;
 
 pub use engine::Engine;
 pub use error::{Error, Result};

@@ -155,7 +155,11 @@ fn bitwise_restart_between_rebuilds() {
         assert_eq!(snap.x_ref.len(), snap.x.len());
         assert_ne!(snap.x, snap.x_ref, "step {n} must lie between two rebuilds");
         let mut b = Engine::new(m.clone(), snap.clone(), a.step(), 3, false).unwrap();
-        assert_eq!(b.list_rebuilds(), 1, "the restart rebuilt the saved list only");
+        assert_eq!(
+            b.list_rebuilds(),
+            1,
+            "the restart rebuilt the saved list only"
+        );
         assert_eq!(b.snapshot(), snap, "the restart keeps the arrays as saved");
         a.run(n).unwrap();
         b.run(n).unwrap();

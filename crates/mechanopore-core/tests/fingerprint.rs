@@ -11,16 +11,16 @@ mod common;
 
 use mechanopore_core::TRAJECTORY_VERSION;
 
-/// (version, [(mode, fingerprint)]) — the values of version 1 (the engine's since its first
-/// release, in bench/RESULTS.md), which version 2 keeps: it changed the capsule insertion of the
-/// Python protocol, not the engine's arithmetic.
+/// (version, [(mode, fingerprint)]) — the values of version 3, the Verlet list (its pair order
+/// and its sorting of the arrays at each rebuild). Versions 1 and 2 had dpd 0x3b47_0a67_c0e9_9940,
+/// fdpd 0x10ae_2765_51d1_e35b, fdpd-walls 0x3e7e_1274_2090_6643, capsule 0x6f1f_5864_2c55_db13.
 const PINNED: (u32, [(&str, u64); 4]) = (
-    2,
+    3,
     [
-        ("dpd", 0x3b47_0a67_c0e9_9940),
-        ("fdpd", 0x10ae_2765_51d1_e35b),
-        ("fdpd-walls", 0x3e7e_1274_2090_6643),
-        ("capsule", 0x6f1f_5864_2c55_db13),
+        ("dpd", 0x64c7_03a6_0768_978d),
+        ("fdpd", 0x8763_baed_c033_1322),
+        ("fdpd-walls", 0xdfbe_5b71_43c4_52c0),
+        ("capsule", 0x14ff_999e_45f8_7974),
     ],
 );
 

@@ -67,9 +67,12 @@ struct Engine {
 #[pymethods]
 impl Engine {
     /// Builds an engine from the JSON model and the particle arrays. Without `fx`, `fy`, `torque`
-    /// the forces are evaluated now; with them (a checkpoint) they are taken as given.
+    /// the forces are evaluated now; with them (a checkpoint) they are taken as given. `x_ref`,
+    /// `y_ref` (a checkpoint's, both or neither) are the positions of the last neighbour-list
+    /// rebuild: with them the engine rebuilds that list, so the run continues bitwise; without
+    /// them it rebuilds from the positions. The engine sorts the arrays into its cell order.
     #[new]
-    #[pyo3(signature = (model_json, x, y, vx, vy, spin, id, kind, step=0, threads=1, fx=None, fy=None, torque=None))]
+    #[pyo3(signature = (model_json, x, y, vx, vy, spin, id, kind, step=0, threads=1, fx=None, fy=None, torque=None, x_ref=None, y_ref=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         model_json: &str,
@@ -85,6 +88,8 @@ impl Engine {
         fx: Option<PyReadonlyArray1<'_, f64>>,
         fy: Option<PyReadonlyArray1<'_, f64>>,
         torque: Option<PyReadonlyArray1<'_, f64>>,
+        x_ref: Option<PyReadonlyArray1<'_, f64>>,
+        y_ref: Option<PyReadonlyArray1<'_, f64>>,
     ) -> PyResult<Self> {
         let model = core::Model::from_json(model_json).map_err(to_py)?;
         let n = x.as_slice()?.len();
@@ -100,6 +105,8 @@ impl Engine {
             torque: vec_f64(torque, n)?,
             id: id.as_slice()?.to_vec(),
             kind: kind.as_slice()?.to_vec(),
+            x_ref: vec_f64(x_ref, 0)?,
+            y_ref: vec_f64(y_ref, 0)?,
         };
         let inner = core::Engine::new(model, state, step, threads, recompute).map_err(to_py)?;
         Ok(Engine { inner })
@@ -121,12 +128,20 @@ impl Engine {
         self.inner.threads()
     }
 
+    /// Rebuilds of the neighbour list since this engine was built (the one at construction
+    /// included).
+    #[getter]
+    fn list_rebuilds(&self) -> u64 {
+        self.inner.list_rebuilds()
+    }
+
     #[getter]
     fn n(&self) -> usize {
         self.inner.state().len()
     }
 
-    /// The state as a dict of numpy arrays (engine order; `id` gives identity) plus `step`.
+    /// The state as a dict of numpy arrays (engine order; `id` gives identity), the reference
+    /// positions of the last list rebuild (`x_ref`, `y_ref`) and `step`.
     fn snapshot<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let s = self.inner.snapshot();
         let d = PyDict::new(py);
@@ -140,6 +155,8 @@ impl Engine {
         d.set_item("torque", s.torque.into_pyarray(py))?;
         d.set_item("id", s.id.into_pyarray(py))?;
         d.set_item("kind", s.kind.into_pyarray(py))?;
+        d.set_item("x_ref", s.x_ref.into_pyarray(py))?;
+        d.set_item("y_ref", s.y_ref.into_pyarray(py))?;
         d.set_item("step", self.inner.step())?;
         Ok(d)
     }
@@ -237,7 +254,7 @@ impl Engine {
         self.inner.reset_fields()
     }
 
-    /// Forces (fx, fy, torque) at the current state through the cell list (engine order).
+    /// Forces (fx, fy, torque) at the current state through the neighbour list (engine order).
     fn evaluate_forces<'py>(&mut self, py: Python<'py>) -> Forces<'py> {
         let (a, b, c) = self.inner.evaluate_forces();
         (a.into_pyarray(py), b.into_pyarray(py), c.into_pyarray(py))

@@ -1,8 +1,8 @@
 //! Pure interaction kernels: a kernel sees one pair's geometry, velocities and noise and returns
 //! the force on the first particle and the torque (the same on both). `fdpd.rs` is the FDPD pair
 //! force between particles, `wall.rs` the force of a wall's imaginary particle. The loops that
-//! find the pairs are elsewhere: the cell list and the long pairs in `neighbors/`, the batched
-//! (SIMD) evaluation of the cell list's pairs in `pairs.rs`, the brute-force reference in
+//! find the pairs are elsewhere: the Verlet list and the long pairs in `neighbors/`, the batched
+//! (SIMD) evaluation of the list's pairs in `pairs.rs`, the brute-force reference in
 //! `oracle.rs`.
 
 pub mod fdpd;

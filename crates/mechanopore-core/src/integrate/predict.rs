@@ -9,13 +9,7 @@ use crate::state::State;
 
 /// Fills `w` (the state's order) with the predicted velocities and spins (`lambda_dt` = λΔt; 0 evaluates at the velocities themselves;
 /// spins are 0 without spin) and zero forces.
-pub(crate) fn predict(
-    pool: &Pool,
-    st: &State,
-    model: &Model,
-    lambda_dt: f64,
-    w: &mut Work,
-) {
+pub(crate) fn predict(pool: &Pool, st: &State, model: &Model, lambda_dt: f64, w: &mut Work) {
     let n = st.len();
     w.resize(n);
     let (km, ki) = (lambda_dt / model.mass, lambda_dt / model.inertia);

@@ -67,6 +67,9 @@ impl LongPairs {
     /// Adds the long-pair forces to `work` (`index` maps an identifier to its array index;
     /// positions from `st`, predicted velocities from `work`; `params` is the full table);
     /// returns Σ r·F^C.
+    // the state and the working arrays are separate borrows (the state is read, the working
+    // arrays written), so they come as two arguments
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn add_forces(
         &self,
         m: &Model,
@@ -77,9 +80,7 @@ impl LongPairs {
         st: &State,
         work: &mut Work,
     ) -> f64 {
-        let State {
-            x, y, id, kind, ..
-        } = st;
+        let State { x, y, id, kind, .. } = st;
         let Work {
             vx,
             vy,

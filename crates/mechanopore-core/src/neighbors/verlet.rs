@@ -475,7 +475,10 @@ impl<'a> PairCtx<'a> {
         let (xi, yi) = (_mm256_set1_pd(self.x[i]), _mm256_set1_pd(self.y[i]));
         let (lx, hx) = (_mm256_set1_pd(self.lx), _mm256_set1_pd(0.5 * self.lx));
         let (nhx, ly) = (_mm256_set1_pd(-0.5 * self.lx), _mm256_set1_pd(self.ly));
-        let (hy, nhy) = (_mm256_set1_pd(0.5 * self.ly), _mm256_set1_pd(-0.5 * self.ly));
+        let (hy, nhy) = (
+            _mm256_set1_pd(0.5 * self.ly),
+            _mm256_set1_pd(-0.5 * self.ly),
+        );
         let r2max = _mm256_set1_pd(self.r2_max);
         let zero = _mm256_setzero_pd();
         let (px, py) = (self.x.as_ptr(), self.y.as_ptr());
