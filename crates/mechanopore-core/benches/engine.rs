@@ -54,8 +54,10 @@ fn main() {
         let n = s.len();
         let mut e = common::engine(m, s, threads);
         e.run(200).expect("warm-up");
+        let r0 = e.list_rebuilds();
         let (t0, c0) = (Instant::now(), cpu_seconds());
         e.run(steps).expect("run");
+        let per_rebuild = steps as f64 / (e.list_rebuilds() - r0).max(1) as f64;
         let secs = t0.elapsed().as_secs_f64();
         let cpu = cpu_seconds() - c0;
         let ns = secs * 1e9 / (n as f64 * steps as f64);
@@ -63,7 +65,7 @@ fn main() {
         let th = e.thermo();
         let rss = rss_bytes() / n as f64;
         println!(
-            "mechanopore mode={mode} threads={threads} N={n} steps={steps} seconds={secs:.3} ns_per_particle_step={ns:.1} cpu_ns_per_particle_step={cpu_ns:.1} rss_bytes_per_particle={rss:.0} kin_x={:.4} kin_y={:.4} kin_rot={:.4}",
+            "mechanopore mode={mode} threads={threads} N={n} steps={steps} seconds={secs:.3} ns_per_particle_step={ns:.1} cpu_ns_per_particle_step={cpu_ns:.1} rss_bytes_per_particle={rss:.0} kin_x={:.4} kin_y={:.4} kin_rot={:.4} steps_per_list_rebuild={per_rebuild:.1}",
             th.kin_x, th.kin_y, th.kin_rot
         );
     }

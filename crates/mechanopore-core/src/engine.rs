@@ -176,7 +176,7 @@ impl Engine {
     /// from the reference positions), and re-indexes the identifiers.
     fn rebuild_list(&mut self, from_ref: bool) {
         self.list
-            .rebuild(&self.pool, self.threads, &mut self.st, from_ref);
+            .rebuild(&self.pool, self.threads, &mut self.st, from_ref, self.simd);
         for (k, &id) in self.st.id.iter().enumerate() {
             self.index_of_id[id as usize] = k as u32;
         }

@@ -148,7 +148,15 @@ impl VerletList {
     /// Sorts `st` into the cell order of its positions (`from_ref`: of its reference
     /// positions, which are kept) and lists the pairs; without `from_ref` the positions become
     /// the references. The caller re-indexes the identifiers (the arrays moved).
-    pub(crate) fn rebuild(&mut self, pool: &Pool, threads: usize, st: &mut State, from_ref: bool) {
+    /// `simd` allows the AVX2 scan of the candidates (the list is the same either way).
+    pub(crate) fn rebuild(
+        &mut self,
+        pool: &Pool,
+        threads: usize,
+        st: &mut State,
+        from_ref: bool,
+        simd: bool,
+    ) {
         if from_ref {
             self.cells.bin(pool, threads, &st.x_ref, &st.y_ref);
         } else {
@@ -166,13 +174,14 @@ impl VerletList {
         let strips = self
             .cells
             .strips
-            .map(pool, |c0, c1| self.list_strip(c0, c1, xr, yr));
+            .map(pool, |c0, c1| self.list_strip(c0, c1, xr, yr, simd));
         self.strips = strips;
         self.rebuilds += 1;
     }
 
     /// The list of the particles in cell columns [c0, c1) (positions of the rebuild).
-    fn list_strip(&self, c0: usize, c1: usize, x: &[f64], y: &[f64]) -> StripList {
+    fn list_strip(&self, c0: usize, c1: usize, x: &[f64], y: &[f64], simd: bool) -> StripList {
+        let simd = simd && pairs::have_avx2();
         let g = self.cells.grid;
         let cs = &self.cells.cell_start;
         let (box_x, box_y, periodic_y) = (self.domain.lx, self.domain.ly, self.domain.periodic_y);
@@ -214,21 +223,11 @@ impl VerletList {
                 ];
                 for i in s0..s1 {
                     start.push(j.len() as u32);
-                    for k in i + 1..s1 {
-                        let (dx, dy) = (x[i] - x[k], y[i] - y[k]);
-                        if dx * dx + dy * dy < r2 {
-                            j.push(k as u32);
-                        }
-                    }
+                    near(&mut j, x[i], y[i], x, y, i + 1, s1, r2, simd);
                     for (ncx, ncy, sx, sy) in stencil.into_iter().flatten() {
                         let n = ncx * g.ncy + ncy;
-                        let (xi, yi) = (x[i] - sx, y[i] - sy);
-                        for k in cs[n] as usize..cs[n + 1] as usize {
-                            let (dx, dy) = (xi - x[k], yi - y[k]);
-                            if dx * dx + dy * dy < r2 {
-                                j.push(k as u32);
-                            }
-                        }
+                        let (t0, t1) = (cs[n] as usize, cs[n + 1] as usize);
+                        near(&mut j, x[i] - sx, y[i] - sy, x, y, t0, t1, r2, simd);
                     }
                 }
             }
@@ -238,6 +237,80 @@ impl VerletList {
         j.extend([0; LANES]);
         StripList { i0, i1, start, j }
     }
+}
+
+/// Appends to `j` every k in [t0, t1) with (xi − x_k)² + (yi − y_k)² < r2, in k order; with
+/// `simd` (the CPU has AVX2) four candidates at a time, with the same IEEE operations.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn near(
+    j: &mut Vec<u32>,
+    xi: f64,
+    yi: f64,
+    x: &[f64],
+    y: &[f64],
+    t0: usize,
+    t1: usize,
+    r2: f64,
+    simd: bool,
+) {
+    let mut k = t0;
+    #[cfg(target_arch = "x86_64")]
+    if simd {
+        // SAFETY: simd is set only when the CPU has AVX2; the loads stay below t1 <= len.
+        k = unsafe { near_avx2(j, xi, yi, x, y, t0, t1, r2) };
+    }
+    let _ = simd;
+    for k in k..t1 {
+        let (dx, dy) = (xi - x[k], yi - y[k]);
+        if dx * dx + dy * dy < r2 {
+            j.push(k as u32);
+        }
+    }
+}
+
+/// `near` over the whole groups of four from t0; returns where the scalar tail starts.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn near_avx2(
+    j: &mut Vec<u32>,
+    xi: f64,
+    yi: f64,
+    x: &[f64],
+    y: &[f64],
+    t0: usize,
+    t1: usize,
+    r2: f64,
+) -> usize {
+    use std::arch::x86_64::*;
+    assert!(t1 <= x.len() && t1 <= y.len());
+    j.reserve(t1.saturating_sub(t0) + LANES);
+    let (vxi, vyi, vr2) = (_mm256_set1_pd(xi), _mm256_set1_pd(yi), _mm256_set1_pd(r2));
+    let p = j.as_mut_ptr();
+    let mut len = j.len();
+    let mut k = t0;
+    while k + LANES <= t1 {
+        // SAFETY: k + LANES <= t1 <= the slices' lengths.
+        let dx = _mm256_sub_pd(vxi, _mm256_loadu_pd(x.as_ptr().add(k)));
+        let dy = _mm256_sub_pd(vyi, _mm256_loadu_pd(y.as_ptr().add(k)));
+        let d2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+        let bits = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(d2, vr2)) as usize;
+        let perm = _mm256_loadu_si256(COMPRESS32[bits].as_ptr() as *const __m256i);
+        let kv = _mm256_add_epi32(
+            _mm256_set1_epi32(k as i32),
+            _mm256_setr_epi32(0, 1, 2, 3, 0, 0, 0, 0),
+        );
+        let kc = _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(kv, perm));
+        // SAFETY: the capacity holds len + LANES entries (reserved above, len grows by at most
+        // LANES per group and by the accepted ones only).
+        _mm_storeu_si128(p.add(len) as *mut __m128i, kc);
+        len += bits.count_ones() as usize;
+        k += LANES;
+    }
+    // SAFETY: entries below len were written above (or were there), len <= capacity.
+    j.set_len(len);
+    k
 }
 
 /// For a 4-bit lane mask, the 32-bit lane indices that move the selected 64-bit lanes to the
@@ -418,6 +491,11 @@ impl<'a> PairCtx<'a> {
 
     /// All listed pairs of a strip, in list order; returns Σ r·F^C.
     fn strip<const T: bool>(&self, l: &StripList, out: &ForcePtrs) -> f64 {
+        #[cfg(target_arch = "x86_64")]
+        if self.simd {
+            // SAFETY: simd is set only when the CPU has AVX2.
+            return unsafe { self.strip_avx2::<T>(l, out) };
+        }
         let mut virial = 0.0;
         let mut b = Batch {
             i: [0; BATCH],
@@ -428,16 +506,6 @@ impl<'a> PairCtx<'a> {
         let (hx, hy) = (0.5 * self.lx, 0.5 * self.ly);
         for i in l.i0..l.i1 {
             let (a, e) = (l.start[i - l.i0] as usize, l.start[i - l.i0 + 1] as usize);
-            if a == e {
-                continue;
-            }
-            #[cfg(target_arch = "x86_64")]
-            if self.simd {
-                // SAFETY: simd is set only when the CPU has AVX2; `j` holds LANES padding
-                // entries past e, all valid indices.
-                unsafe { self.scan_avx2::<T>(&mut b, out, &mut virial, i, &l.j, a, e) };
-                continue;
-            }
             let (xi, yi) = (self.x[i], self.y[i]);
             for &j in &l.j[a..e] {
                 let j = j as usize;
@@ -455,11 +523,34 @@ impl<'a> PairCtx<'a> {
         virial
     }
 
+    /// `strip` with the AVX2 scan, the whole loop compiled for AVX2 (the scan inlined).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn strip_avx2<const T: bool>(&self, l: &StripList, out: &ForcePtrs) -> f64 {
+        let mut virial = 0.0;
+        let mut b = Batch {
+            i: [0; BATCH],
+            j: [0; BATCH],
+            p: PairBatch::default(),
+            out: PairOut::default(),
+        };
+        for i in l.i0..l.i1 {
+            let (a, e) = (l.start[i - l.i0] as usize, l.start[i - l.i0 + 1] as usize);
+            if a < e {
+                // SAFETY: `j` holds LANES padding entries past e, all valid indices.
+                self.scan_avx2::<T>(&mut b, out, &mut virial, i, &l.j, a, e);
+            }
+        }
+        self.flush::<T>(&mut b, out, &mut virial);
+        virial
+    }
+
     /// The neighbours `js[a..e]` of i four at a time: the same dx, dy (minimum image by
     /// compare and select), r² and acceptance per lane as the scalar loop, the accepted lanes
     /// pushed in list order (so the batch is exactly the scalar path's).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
+    #[inline]
     #[allow(clippy::too_many_arguments)]
     unsafe fn scan_avx2<const T: bool>(
         &self,
