@@ -1,7 +1,7 @@
 //! Engine benchmark: ns per particle-step on the paper's 300 × 40, ρ = 3 fluid.
 #![allow(clippy::needless_range_loop)]
 //!
-//! `cargo bench -p mechanopore-core --bench engine -- [--threads K] [--steps N] [--mode M] [--lx L --ly H]`
+//! `cargo bench -p mechanopore-core --bench engine -- [--threads K] [--steps N] [--mode M] [--lx L --ly H] [--skin S]`
 //! modes: `pairs` (the pair kernel alone, ns per pair), `philox`, `dpd` (standard DPD: γ⊥ = 0, spin off, periodic — the LAMMPS `pair dpd` system),
 //! `fdpd` (full FDPD, periodic), `fdpd-walls` (full FDPD between walls y = 0, H, f = 0.06).
 //! Prints one line of key=value pairs per mode.
@@ -23,6 +23,7 @@ fn main() {
     let steps: u64 = arg(&args, "--steps").map_or(1000, |v| v.parse().expect("--steps"));
     let lx: f64 = arg(&args, "--lx").map_or(300.0, |v| v.parse().expect("--lx"));
     let ly: f64 = arg(&args, "--ly").map_or(40.0, |v| v.parse().expect("--ly"));
+    let skin: Option<f64> = arg(&args, "--skin").map(|v| v.parse().expect("--skin"));
     if arg(&args, "--mode").as_deref() == Some("philox") {
         philox_cost();
         return;
@@ -41,6 +42,9 @@ fn main() {
     };
     for mode in modes {
         let mut m = common::model(lx, ly, mode != "fdpd-walls");
+        if let Some(skin) = skin {
+            m.skin = skin;
+        }
         match mode.as_str() {
             "dpd" => {
                 m.pairs[0].gamma_perp = 0.0;

@@ -425,16 +425,35 @@ impl<'a> PairCtx<'a> {
     #[inline(always)]
     fn flush<const T: bool>(&self, b: &mut Batch, out: &ForcePtrs, virial: &mut f64) {
         let w = self.w;
-        let n = b.p.n;
+        let n = b.p.n.min(BATCH);
+        let (id, kind, vx, vy, spin) = (self.id, self.kind, &w.vx[..], &w.vy[..], &w.spin[..]);
+        let len = id.len();
+        assert!(kind.len() == len && vx.len() == len && vy.len() == len && spin.len() == len);
         for l in 0..n {
             let (i, j) = (b.i[l] as usize, b.j[l] as usize);
-            let (a, c) = (self.id[i], self.id[j]);
+            debug_assert!(i < len && j < len);
+            // SAFETY: the list holds indices below the particle count only (it is built from the
+            // cell list's slots of this state), and every array above has that length.
+            let (a, c, ki, kj, vxi, vxj, vyi, vyj, wi, wj) = unsafe {
+                (
+                    *id.get_unchecked(i),
+                    *id.get_unchecked(j),
+                    *kind.get_unchecked(i),
+                    *kind.get_unchecked(j),
+                    *vx.get_unchecked(i),
+                    *vx.get_unchecked(j),
+                    *vy.get_unchecked(i),
+                    *vy.get_unchecked(j),
+                    *spin.get_unchecked(i),
+                    *spin.get_unchecked(j),
+                )
+            };
             b.p.id_lo[l] = a.min(c);
             b.p.id_hi[l] = a.max(c);
-            b.p.kp[l] = (self.kind[i] as usize * self.nk + self.kind[j] as usize) as u32;
-            b.p.dvx[l] = w.vx[i] - w.vx[j];
-            b.p.dvy[l] = w.vy[i] - w.vy[j];
-            b.p.wbar[l] = 0.5 * (w.spin[i] + w.spin[j]);
+            b.p.kp[l] = (ki as usize * self.nk + kj as usize) as u32;
+            b.p.dvx[l] = vxi - vxj;
+            b.p.dvy[l] = vyi - vyj;
+            b.p.wbar[l] = 0.5 * (wi + wj);
         }
         let env = PairEnv {
             params: self.params,
