@@ -14,6 +14,8 @@ import pytest
 
 from mechanopore.config import parse_config
 from mechanopore.engine import (
+    CHECKPOINT_KEYS,
+    REF_KEYS,
     BlowUp,
     Driver,
     SimulationError,
@@ -137,3 +139,27 @@ def test_thermo_rows_at_every_and_at_the_end():
     assert [int(r[0]) for r in th.rows] == [4, 8, 10]
     assert saves == [5, 10]
     assert th.csv().splitlines()[0].startswith("step,time,kin_x")
+
+
+def test_checkpoint_between_list_rebuilds_resumes_bitwise():
+    """A checkpoint taken between two neighbour-list rebuilds (positions moved since the
+    reference positions) resumes bitwise through ``make_engine``; without the references the
+    engine still starts (it rebuilds its list from the positions)."""
+    a = _engine(sort_every=1000)
+    a.run(61)
+    snap = a.snapshot()
+    assert not np.array_equal(snap["x"], snap["x_ref"]), "step 61 is between two rebuilds"
+    cfg = parse_config(
+        {"channel": {"kind": "periodic", "length": 12.0, "height": 10.0}, "run": {"seed": 4}}
+    )
+    m = dict(cfg.engine_model(4), sort_every=1000)
+    state = {k: snap[k] for k in CHECKPOINT_KEYS}
+    b = make_engine(m, state, step=a.step, forces=True)
+    a.run(80)
+    b.run(80)
+    sa, sb = a.snapshot(), b.snapshot()
+    for k in CHECKPOINT_KEYS:
+        assert np.array_equal(sa[k], sb[k]), k
+    bare = {k: v for k, v in state.items() if k not in REF_KEYS}
+    c = make_engine(m, bare, step=61, forces=True)
+    c.run(5)
