@@ -266,6 +266,22 @@ def study(
     )
     if res.get("report"):
         out.print(f"report: {escape(str(res['report']))}")
+    if res.get("stages"):
+        st = res["stages"]
+
+        def dur(sec: float) -> str:
+            return f"{sec:.0f} s" if sec < 120 else f"{sec / 60:.1f} min"
+
+        parts = [
+            f"{label} {dur(st[k]['seconds'])}"
+            for k, label in (
+                ("flow_development", "flow development"),
+                ("quiescent", "quiescent references"),
+                ("transit", "transits"),
+                ("report", "report"),
+            )
+        ]
+        out.print("time by stage (summed over the runs' workers): " + ", ".join(parts))
     if res["incomplete"]:
         names = escape(", ".join(map(str, res["incomplete"])))
         err.print(

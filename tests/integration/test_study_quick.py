@@ -195,3 +195,24 @@ def test_study_folder_holds_one_membrane(quick_study):
         )
         assert res.returncode == 2, res.stderr
         assert "Traceback" not in res.stderr and "membrane" in res.stderr
+
+
+def test_time_by_stage_is_recorded(quick_study):
+    """study.json says where the time went (issue 11: "report the study's time per stage"):
+    the transits' particle-steps are exactly those of the runs, each developed flow is counted
+    once, and the CLI prints the stages."""
+    info = json.loads((quick_study / "study.json").read_text())
+    st = info["stages"]
+    summaries = [
+        json.loads((quick_study / r["folder"] / "summary.json").read_text()) for r in info["runs"]
+    ]
+    assert st["transit"]["particle_steps"] == sum(
+        s["n_particles"] * s["transit_steps"] for s in summaries
+    )
+    assert st["transit"]["seconds"] == pytest.approx(sum(s["wall_time_s"] for s in summaries))
+    # one flow per channel: 3 constriction widths and 3 straight forces, each made by one run
+    made = [s for s in summaries if s["stages"]["flow_development"]["seconds"] > 0]
+    assert len(made) == 6
+    assert st["flow_development"]["seconds"] > 0 and st["report"]["seconds"] > 0
+    cli = json.loads((quick_study.parent / "cli.json").read_text())
+    assert "time by stage" in cli["stdout"] and "flow development" in cli["stdout"]

@@ -181,7 +181,8 @@ def quiescent_reference(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[s
     with _locked(cache / f".quiescent_{key}.lock"):
         if path.exists():
             with np.load(path) as z:
-                return {k: z[k] for k in z.files}
+                return {k: z[k] for k in z.files} | {"computed_here": False}
+        t0 = time.perf_counter()
         qcfg = parse_config(
             dict(
                 cfg.model_dump(by_alias=True),
@@ -239,9 +240,11 @@ def quiescent_reference(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[s
             "radial_std": float(np.mean(radial)),
             "spring_rest": qcfg.capsule.rest_length(),
             "A0": qcfg.capsule.reference_area(),
+            "wall_time_s": time.perf_counter() - t0,
+            "particle_steps": e.n * e.step,  # the fluid's soft start counted at this n
         }
         atomic_savez(path, **out)
-        return out
+        return out | {"computed_here": True}
 
 
 # -------------------------------------------------------------------- 2. flow development
@@ -275,7 +278,8 @@ def developed_flow(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[str, A
     with _locked(cache / f".flow_{key}.lock"):
         if path.exists():
             with np.load(path) as z:
-                return {k: z[k] for k in z.files}
+                return {k: z[k] for k in z.files} | {"computed_here": False}
+        t0 = time.perf_counter()
         st = initial_state(cfg, p.develop_seed)
         model = cfg.engine_model(p.develop_seed)
         model["body_force"] = [0.0, 0.0]
@@ -313,9 +317,11 @@ def developed_flow(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[str, A
             "field_sums": sums,
             "field_samples": int(f["samples"]),
             **{f"field_{k}": v for k, v in means.items()},
+            "wall_time_s": time.perf_counter() - t0,
+            "particle_steps": e.n * e.step,
         }
         atomic_savez(path, **out)
-        return out
+        return out | {"computed_here": True}
 
 
 # ------------------------------------------------------------------------------ 3+4. transit
@@ -393,7 +399,7 @@ def _references(
     into the folder, with the model's warnings."""
     threads = cfg.run.threads
     q = quiescent_reference(cfg, cache, threads)
-    atomic_savez(folder.quiescent, **q)
+    atomic_savez(folder.quiescent, **{k: v for k, v in q.items() if k != "computed_here"})
     flow = developed_flow(cfg, cache, threads)
     atomic_savez(
         folder.flow_fields,
@@ -593,6 +599,7 @@ class _Transit:
             "flux_history": [float(v) for v in flow["flux_history"]],
             "wall_time_s": self.driver.wall_time,
             "total_wall_time_s": total_wall,
+            "stages": _stages(q, flow, self.driver, e.n),
             "warnings": warnings,
             "config": cfg.model_dump(by_alias=True),
             "provenance": provenance(),
@@ -600,6 +607,28 @@ class _Transit:
         write_json(self.folder.summary, summary)
         _write_progress(self.folder.root, 1.0)
         return summary
+
+
+def _stages(
+    q: dict[str, Any], flow: dict[str, Any], driver: Driver, n: int
+) -> dict[str, dict[str, float]]:
+    """Seconds and particle-steps of each stage this run computed: the quiescent reference and
+    the developed flow count only for the run that made them (the others read the cache), the
+    transit for every run (its engine time, over all resumes)."""
+
+    def made(ref: dict[str, Any]) -> dict[str, float]:
+        if not bool(ref.get("computed_here", False)):
+            return {"seconds": 0.0, "particle_steps": 0.0}
+        return {
+            "seconds": float(ref.get("wall_time_s", 0.0)),
+            "particle_steps": float(ref.get("particle_steps", 0.0)),
+        }
+
+    return {
+        "quiescent": made(q),
+        "flow_development": made(flow),
+        "transit": {"seconds": driver.wall_time, "particle_steps": float(n * driver.step)},
+    }
 
 
 def _write_progress(out: Path, fraction: float) -> None:

@@ -307,8 +307,40 @@ def run_study(
     if report:
         from mechanopore.report import build_report
 
+        t_report = time.perf_counter()
         result["report"] = str(build_report(out))
+        report_s = time.perf_counter() - t_report
+    else:
+        report_s = 0.0
+    result["stages"] = study_stages(out, [r.name for r in runs], report_s)
+    info = json.loads(index.read_text())
+    write_json(index, info | {"stages": result["stages"], "wall_time_s": result["wall_time_s"]})
     return result
+
+
+def study_stages(out: Path, names: list[str], report_s: float = 0.0) -> dict[str, Any]:
+    """Where a study's time went: seconds and particle-steps of the quiescent references, the
+    flow developments and the transits (summed over the runs' ``summary.json`` stages; a
+    shared cache counts once, for the run that made it), and the report. Seconds are each
+    worker's own, so with ``jobs`` workers they add up to about ``jobs`` × the wall time."""
+    stages = {k: {"seconds": 0.0, "particle_steps": 0.0} for k in STAGES}
+    for name in names:
+        try:
+            summary = json.loads((out / "runs" / name / "summary.json").read_text())
+        except (OSError, ValueError):
+            continue
+        for k, v in summary.get("stages", {}).items():
+            if k in stages:
+                stages[k]["seconds"] += float(v.get("seconds", 0.0))
+                stages[k]["particle_steps"] += float(v.get("particle_steps", 0.0))
+    for v in stages.values():
+        ps = v["particle_steps"]
+        v["ns_per_particle_step"] = v["seconds"] * 1e9 / ps if ps else None
+    return {**stages, "report": {"seconds": report_s}}
+
+
+#: The stages of a study run, in the order they happen (``protocols.transit``'s summary).
+STAGES = ("quiescent", "flow_development", "transit")
 
 
 class _StudyProgress(ProgressBar):
