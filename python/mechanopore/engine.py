@@ -165,13 +165,16 @@ class Driver:
     """Runs one engine in chunks, calling the observers at the steps they ask for.
 
     ``step`` counts the run's own steps (a production run's, a transit's); the engine's step is
-    ``step + offset`` (the soft start and flow development came before). ``wall_time``
-    accumulates the seconds spent inside the engine."""
+    ``step + offset`` (the soft start and flow development came before; by default the run
+    starts at the engine's current step). ``wall_time`` accumulates the seconds spent inside the
+    engine."""
 
-    def __init__(self, engine: Any, *, step: int = 0, offset: int = 0, wall_time: float = 0.0):
+    def __init__(
+        self, engine: Any, *, step: int = 0, offset: int | None = None, wall_time: float = 0.0
+    ):
         self.engine = engine
         self.step = int(step)
-        self.offset = int(offset)
+        self.offset = int(engine.step) - self.step if offset is None else int(offset)
         self.wall_time = float(wall_time)
         if self.engine.step != self.step + self.offset:
             raise SimulationError(

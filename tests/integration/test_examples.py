@@ -57,6 +57,21 @@ def test_poiseuille_example_runs(tmp_path):
     assert summary["status"] == "complete" and summary["n_particles"] == 36000
 
 
+def test_readme_observer_example_runs(tmp_path):
+    """The README's own-observer example runs as written (from the repository root) and its
+    observer is called every 100 steps."""
+    text = (ROOT / "README.md").read_text()
+    blocks = text.split("```python\n")
+    code = next(b.split("```")[0] for b in blocks[1:] if "class MeanVelocity" in b)
+    code += "\nassert [r[0] for r in mean.rows] == [100, 200, 300, 400, 500], mean.rows\n"
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, timeout=300
+    )
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    step, velocity = eval(proc.stdout.strip())  # noqa: S307 (our own printed tuple)
+    assert step == 500 and velocity > 0.0  # the body force drives the flow along +x
+
+
 def test_readme_quick_start_is_two_make_commands():
     """The README's quick start is exactly `make study` and `make test`."""
     text = (ROOT / "README.md").read_text()
