@@ -206,20 +206,80 @@ def run_bench(
                     else ""
                 )
             )
+    capsule_rows: list[dict[str, Any]] = []
     if capsule:
         for t in threads:
             for r in time_capsule(t, steps):
+                capsule_rows.append(r)
                 console.print(
                     f"mechanopore case={r['case']} threads={t} N={r['N']} "
                     f"ns_per_particle_step={r['ns_per_particle_step']:.1f} "
                     f"cost_vs_permeable={100 * r['cost_vs_permeable']:+.1f}%"
                 )
+    size_rows: list[dict[str, Any]] = []
     if sizes:
         for lx, ly in ((100.0, 33.0), (1000.0, 33.0), (2500.0, 133.0)):
             r = time_engine("fdpd-walls", threads[0], max(20, steps // (lx * ly / 3300)), lx, ly)
+            size_rows.append(r)
             console.print(
                 f"scaling N={r['N']} threads={threads[0]} "
                 f"ns_per_particle_step={r['ns_per_particle_step']:.1f} "
                 f"bytes_per_particle={r['bytes_per_particle']:.0f}"
             )
+    for line in target_lines(rows, capsule_rows, size_rows):
+        console.print(line)
     return 0
+
+
+#: Issue 11's targets: (case, least speed-up over LAMMPS ``pair dpd`` on as many ranks).
+SPEEDUP_TARGETS = (("dpd", 8.0), ("fdpd-walls", 5.0))
+#: A capsule transit step (W = 12, permeable ring), 1 thread: at most this many ns.
+CAPSULE_TARGET_NS = 50.0
+#: Two threads against one on an idle machine: at least this speed-up.
+THREADS_TARGET = 1.8
+#: Memory at N = 10⁶: at most this many bytes per particle.
+MEMORY_TARGET_B = 200.0
+
+
+def target_lines(
+    rows: list[dict[str, Any]],
+    capsule_rows: list[dict[str, Any]],
+    size_rows: list[dict[str, Any]],
+) -> list[str]:
+    """One line per target of issue 11 that this run measured: the value, and met or not."""
+
+    def verdict(ok: bool) -> str:
+        return "met" if ok else "NOT met"
+
+    out = []
+    for case, want in SPEEDUP_TARGETS:
+        for r in rows:
+            if r.get("case") == case and "speedup_vs_lammps_dpd" in r:
+                got = r["speedup_vs_lammps_dpd"]
+                out.append(
+                    f"target {case} >= {want:g}x LAMMPS on {r['threads']} thread(s): "
+                    f"{got:.2f}x, {verdict(got >= want)}"
+                )
+    for case in ("dpd", "fdpd-walls"):
+        by_t = {r.get("threads"): r["ns_per_particle_step"] for r in rows if r.get("case") == case}
+        if 1 in by_t and 2 in by_t:
+            got = by_t[1] / by_t[2]
+            out.append(
+                f"target {case} 2 threads >= {THREADS_TARGET:g}x 1 thread: {got:.2f}x, "
+                f"{verdict(got >= THREADS_TARGET)} (on an idle machine)"
+            )
+    for r in capsule_rows:
+        if r["case"] == "capsule-permeable" and r["threads"] == 1:
+            got = r["ns_per_particle_step"]
+            out.append(
+                f"target capsule transit step <= {CAPSULE_TARGET_NS:g} ns on 1 thread: "
+                f"{got:.1f} ns, {verdict(got <= CAPSULE_TARGET_NS)}"
+            )
+    if size_rows:
+        big = max(size_rows, key=lambda r: r["N"])
+        got = big["bytes_per_particle"]
+        out.append(
+            f"target <= {MEMORY_TARGET_B:g} B per particle at N = {big['N']}: {got:.0f} B, "
+            f"{verdict(got <= MEMORY_TARGET_B)}"
+        )
+    return out

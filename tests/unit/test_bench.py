@@ -16,3 +16,26 @@ def test_bench_says_when_lammps_is_missing(monkeypatch, tmp_path):
     console.file.close()
     text = (tmp_path / "out.txt").read_text()
     assert "LAMMPS not found" in text and "MECHANOPORE_LAMMPS_RUNNER" in text
+
+
+def test_targets_are_judged_from_the_measured_rows():
+    """Each of issue 11's targets the run measured gets one line with its value and verdict."""
+    from mechanopore.bench import target_lines
+
+    rows = [
+        {"case": "dpd", "threads": 1, "ns_per_particle_step": 25.0, "speedup_vs_lammps_dpd": 8.4},
+        {"case": "dpd", "threads": 2, "ns_per_particle_step": 15.0, "speedup_vs_lammps_dpd": 7.0},
+        {"case": "fdpd-walls", "threads": 1, "ns_per_particle_step": 60.0},
+    ]
+    caps = [{"case": "capsule-permeable", "threads": 1, "ns_per_particle_step": 55.0}]
+    sizes = [{"N": 9900, "bytes_per_particle": 480.0}, {"N": 997500, "bytes_per_particle": 184.0}]
+    lines = target_lines(rows, caps, sizes)
+    assert "target dpd >= 8x LAMMPS on 1 thread(s): 8.40x, met" in lines
+    assert "target dpd >= 8x LAMMPS on 2 thread(s): 7.00x, NOT met" in lines
+    assert any(
+        line.startswith("target dpd 2 threads >= 1.8x 1 thread: 1.67x, NOT met") for line in lines
+    )
+    assert "target capsule transit step <= 50 ns on 1 thread: 55.0 ns, NOT met" in lines
+    assert "target <= 200 B per particle at N = 997500: 184 B, met" in lines
+    # nothing is said of what was not measured (no LAMMPS row for fdpd-walls, one thread count)
+    assert not any("fdpd-walls >= 5x" in line or "fdpd-walls 2 threads" in line for line in lines)
