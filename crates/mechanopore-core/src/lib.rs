@@ -14,23 +14,28 @@
 //!
 //! Layout, by physical role: `engine.rs` orchestrates a step; `integrate/` (drift, predictor,
 //! kick), `neighbors/` (cell list, pair loop, long pairs), `forces/` (FDPD and wall kernels),
-//! `pairs.rs` (the batched, SIMD evaluation of the cell list's pairs), `walls/` (geometry, the
+//! `pairs/` (the batched, SIMD evaluation of the cell list's pairs), `walls/` (geometry, the
 //! crossing rule), `membranes/` (one file per elastic term, the bead table, the bounce-back),
 //! `domain.rs` (minimum image, wrapping), `parallel.rs` (pool, chunks, strips), `rng.rs` (every
 //! random stream), `oracle.rs` (the brute-force reference of the tests).
 //!
-//! Lint policy: `needless_range_loop` is allowed crate-wide (see below). `unsafe` is denied
-//! crate-wide and allowed only on the modules that write disjoint index ranges from parallel
-//! tasks through `parallel::SyncPtr` or run an AVX2 path: `parallel.rs`, `neighbors/cells.rs`
-//! (binning), `neighbors/traversal.rs` (the strips' scatter and the AVX2 candidate scan),
-//! `integrate/predict.rs`, `integrate/drift.rs`, `integrate/kick.rs` and `forces/wall.rs` (the
-//! per-chunk writes) and `pairs.rs` (the AVX2 kernel). Each use states why its indices are
-//! disjoint or why the CPU has the feature. clippy's `too_many_arguments` is allowed on the force
-//! kernels, which take a pair's scalars by value so they inline into the loops.
+//! Lint policy: `needless_range_loop` and `manual_is_multiple_of` are allowed crate-wide (see
+//! below). `unsafe` is denied crate-wide and allowed only on the modules that write disjoint index
+//! ranges from parallel tasks through `parallel::SyncPtr` or run a SIMD path: `parallel.rs`,
+//! `neighbors/cells.rs` (binning), `neighbors/traversal.rs` (the strips' scatter and the AVX2
+//! candidate scan), `integrate/predict.rs`, `integrate/drift.rs`, `integrate/kick.rs` and
+//! `forces/wall.rs` (the per-chunk writes) and `pairs/` (the AVX2 and AVX-512 kernels). Each use
+//! states why its indices are disjoint or why the CPU has the feature. clippy's
+//! `too_many_arguments` is allowed on the force kernels, which take a pair's scalars by value so
+//! they inline into the loops.
 
 // Index loops over several structure-of-arrays vectors at once read clearer than zipped
 // iterators and compile to the same vector code.
 #![allow(clippy::needless_range_loop)]
+// The AVX-512 pair path raised the MSRV to 1.89 (its intrinsics' release), which turns on
+// `manual_is_multiple_of` (stable since 1.87) for the `step % every == 0` tests of engine.rs;
+// allowed until that file, which the neighbour-list work is rewriting, is converted.
+#![allow(clippy::manual_is_multiple_of)]
 // `unsafe` only where the lint policy above allows it (`#[allow(unsafe_code)]` on those modules).
 #![deny(unsafe_code)]
 
@@ -54,7 +59,7 @@ pub mod walls;
 
 /// The version of the engine's trajectories. Runs are deterministic: the same model, state and
 /// seed give bitwise the same trajectory on any thread count, after any restart, and on any
-/// x86-64 CPU (AVX2 or not). This number names that function. It changes whenever a change to
+/// x86-64 CPU (any SIMD path). This number names that function. It changes whenever a change to
 /// the engine changes the bits of any trajectory (a new summation order, another noise, a
 /// physics fix), so that finished runs, cached developed flows and checkpoints made by another
 /// version are never taken for this one's. The test `tests/fingerprint.rs` pins the

@@ -1,14 +1,27 @@
 //! Batched evaluation of the FDPD pair kernel: the noise (Philox4x32-10) and the forces of up to
-//! [`BATCH`] pairs at once, with an AVX2 path (eight Philox blocks per 256-bit register, four pairs
-//! per 256-bit double register) and a scalar path.
+//! [`BATCH`] pairs at once, on one of three paths chosen at run time ([`SimdPath`]): AVX-512
+//! (`avx512.rs`: sixteen Philox blocks per 512-bit register, eight pairs per 512-bit double
+//! register), AVX2 (`avx2.rs`: eight blocks, four pairs) and the scalar reference here.
 //!
-//! The two paths are bitwise identical: the AVX2 path performs, lane by lane, exactly the IEEE
-//! operations of [`fdpd_pair`] and [`unit_pair`] in the same order (no fused multiply–add, no
-//! approximate reciprocal or square root), so the machine a run happens on never changes its
-//! trajectory. The test `avx2_equals_scalar` checks this on random batches.
+//! The paths are bitwise identical: the SIMD paths perform, lane by lane, exactly the IEEE
+//! operations of [`lane`] ([`fdpd_pair`], [`rng::unit_pair`]) in the same order (no fused
+//! multiply–add, no approximate reciprocal or square root, no flush-to-zero), so the machine a
+//! run happens on never changes its trajectory. Only the evaluation of a batch's independent
+//! pairs is vectorised; the caller adds the results to the particles in lane (pair) order. The
+//! Gaussian noise's Box–Muller step uses the platform's `ln` and `sin_cos` and stays scalar on
+//! every path. The tests `simd_paths_equal_scalar` (here) and `tests/simd_paths.rs` (whole
+//! trajectories) check this.
+//!
+//! The path is the best the CPU has (`is_x86_feature_detected!`), unless the environment
+//! variable `MECHANOPORE_SIMD` = `scalar` | `avx2` | `avx512` (read once, at the first pair
+//! evaluation) or [`set_simd_path`] asks for a lower one. A path the CPU lacks is never taken:
+//! asking for it gives the best one below it. `scalar` also turns off the AVX2 candidate scan
+//! of the pair loop ([`have_avx2`]), so that it runs the code of a CPU without AVX2.
 
 use crate::forces::{fdpd_pair, PairParams};
 use crate::rng::{self, Noise, Stream};
+use std::sync::atomic::{AtomicU8, Ordering};
+use std::sync::OnceLock;
 
 /// Pairs evaluated per call.
 pub const BATCH: usize = 64;
@@ -76,33 +89,125 @@ pub struct PairEnv<'a> {
     pub noise: Noise,
 }
 
-/// Whether the AVX2 path can run here (checked once; the answer never changes).
-pub fn have_avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::sync::OnceLock;
-        static HAVE: OnceLock<bool> = OnceLock::new();
-        *HAVE.get_or_init(|| std::arch::is_x86_feature_detected!("avx2"))
+/// The implementations of [`evaluate`], lowest first.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum SimdPath {
+    /// The reference: one lane at a time, plain Rust.
+    Scalar = 1,
+    /// AVX2: 8 Philox blocks, 4 pairs per instruction.
+    Avx2 = 2,
+    /// AVX-512F: 16 Philox blocks, 8 pairs per instruction.
+    Avx512 = 3,
+}
+
+impl SimdPath {
+    /// Every path, lowest first.
+    pub const ALL: [SimdPath; 3] = [SimdPath::Scalar, SimdPath::Avx2, SimdPath::Avx512];
+
+    /// The name `MECHANOPORE_SIMD` takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            SimdPath::Scalar => "scalar",
+            SimdPath::Avx2 => "avx2",
+            SimdPath::Avx512 => "avx512",
+        }
     }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
+
+    /// The path of a `MECHANOPORE_SIMD` value (case and surrounding blanks ignored).
+    pub fn parse(s: &str) -> Option<SimdPath> {
+        let s = s.trim().to_ascii_lowercase();
+        SimdPath::ALL.into_iter().find(|p| p.name() == s)
+    }
+
+    fn from_u8(v: u8) -> Option<SimdPath> {
+        SimdPath::ALL.into_iter().find(|&p| p as u8 == v)
+    }
+
+    /// Whether this CPU can run the path.
+    pub fn supported(self) -> bool {
+        self <= best_simd_path()
     }
 }
 
+/// The best path this CPU can run (checked once; the answer never changes).
+pub fn best_simd_path() -> SimdPath {
+    static BEST: OnceLock<SimdPath> = OnceLock::new();
+    *BEST.get_or_init(|| {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                return SimdPath::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return SimdPath::Avx2;
+            }
+        }
+        SimdPath::Scalar
+    })
+}
+
+/// The path of `MECHANOPORE_SIMD`, or the best one when it is unset (read once). An unknown
+/// value is reported on stderr once and ignored.
+fn env_simd_path() -> SimdPath {
+    static ENV: OnceLock<SimdPath> = OnceLock::new();
+    *ENV.get_or_init(|| match std::env::var("MECHANOPORE_SIMD") {
+        Ok(v) if !v.trim().is_empty() => SimdPath::parse(&v).unwrap_or_else(|| {
+            eprintln!("mechanopore: MECHANOPORE_SIMD={v:?} is not scalar, avx2 or avx512; ignored");
+            SimdPath::Avx512
+        }),
+        _ => SimdPath::Avx512,
+    })
+}
+
+/// 0: no override (the environment's choice); else a `SimdPath` discriminant.
+static OVERRIDE: AtomicU8 = AtomicU8::new(0);
+
+/// Forces a path for the whole process (tests and benchmarks); `None` returns to the
+/// environment's choice. Returns the path [`evaluate`] now takes (the best the CPU has at or
+/// below the one asked for). All paths give the same bits, so this never changes a result.
+pub fn set_simd_path(path: Option<SimdPath>) -> SimdPath {
+    OVERRIDE.store(path.map_or(0, |p| p as u8), Ordering::Relaxed);
+    simd_path()
+}
+
+/// The path [`evaluate`] takes when asked for SIMD: the one asked for ([`set_simd_path`], else
+/// `MECHANOPORE_SIMD`, else the best), lowered to what the CPU has.
+#[inline]
+pub fn simd_path() -> SimdPath {
+    let want = SimdPath::from_u8(OVERRIDE.load(Ordering::Relaxed)).unwrap_or_else(env_simd_path);
+    want.min(best_simd_path())
+}
+
+/// Whether the AVX2 code of the pair loop (its candidate scan and this module's SIMD paths)
+/// may run: the CPU has AVX2 and the scalar path is not forced. `true` implies the CPU has
+/// AVX2, at every call.
+pub fn have_avx2() -> bool {
+    simd_path() >= SimdPath::Avx2
+}
+
 /// Evaluates lanes `0..b.n` into `o`. Pairs whose kind pair has a cutoff below √r2 (masked
-/// kinds) give exact zeros. `T` = transverse terms on (full FDPD). `simd` asks for the AVX2 path
-/// (taken only where the CPU has AVX2); both paths give the same bits.
+/// kinds) give exact zeros. `T` = transverse terms on (full FDPD). `simd` asks for the SIMD
+/// path of [`simd_path`] (`false`: the scalar path); every path gives the same bits.
 #[inline]
 pub fn evaluate<const T: bool>(env: &PairEnv, b: &PairBatch, o: &mut PairOut, simd: bool) {
+    assert!(b.n <= BATCH);
+    let path = if simd { simd_path() } else { SimdPath::Scalar };
+    evaluate_on::<T>(path, env, b, o);
+}
+
+/// `evaluate` on `path`, which must be supported here (else the scalar path runs).
+#[inline]
+fn evaluate_on<const T: bool>(path: SimdPath, env: &PairEnv, b: &PairBatch, o: &mut PairOut) {
     #[cfg(target_arch = "x86_64")]
-    if simd && have_avx2() {
-        // SAFETY: the CPU has AVX2 (checked just above); the function reads and writes only
-        // inside the fixed-size arrays of `b` and `o` (see the comments there).
-        unsafe { avx2::evaluate::<T>(env, b, o) };
-        return;
+    match path.min(best_simd_path()) {
+        // SAFETY: the CPU has AVX-512F (best_simd_path); the function reads and writes only
+        // inside the fixed-size arrays of `b` and `o`, lanes 0..b.n, b.n <= BATCH (asserted).
+        SimdPath::Avx512 => return unsafe { avx512::evaluate::<T>(env, b, o) },
+        // SAFETY: as above, with AVX2.
+        SimdPath::Avx2 => return unsafe { avx2::evaluate::<T>(env, b, o) },
+        SimdPath::Scalar => {}
     }
-    let _ = simd;
+    let _ = path;
     evaluate_scalar::<T>(env, b, o, 0, b.n);
 }
 
@@ -153,81 +258,201 @@ fn evaluate_scalar<const T: bool>(
 
 #[cfg(target_arch = "x86_64")]
 mod avx2;
+#[cfg(target_arch = "x86_64")]
+mod avx512;
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    fn random_batch(seed: u64, nk: usize) -> PairBatch {
-        let mut s = seed;
-        let mut rnd = || {
-            s = s
+    struct Rnd(u64);
+    impl Rnd {
+        fn f(&mut self) -> f64 {
+            self.0 = self
+                .0
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
-            (s >> 11) as f64 / (1u64 << 53) as f64
-        };
+            (self.0 >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
+    /// The kind-pair table of the tests: two full-FDPD kinds, one with a shorter cutoff (its
+    /// pairs beyond 0.8 are masked), a DPD kind pair (γ⊥ = 0) and one that never interacts.
+    fn params() -> [PairParams; 4] {
+        [
+            PairParams::new(50.0, 45.0, 45.0, 1.0, 0.1, 0.005),
+            PairParams::new(25.0, 4.5, 0.0, 1.2, 0.1, 0.01),
+            PairParams::new(50.0, 45.0, 45.0, 0.8, 0.1, 0.005),
+            PairParams::new(0.0, 0.0, 0.0, 1.0, 0.1, 0.005),
+        ]
+    }
+
+    /// `n` random pairs within r < 1.2 (some beyond a kind's cutoff) with distinct ids, lanes
+    /// `0..40` of kind pair 0 and the rest random among `nk`; lanes past `n` filled too (they
+    /// must be ignored). Every 7th lane is an edge case: r within an ulp of a cutoff, or tiny.
+    fn random_batch(seed: u64, n: usize, nk: usize) -> PairBatch {
+        let mut g = Rnd(seed ^ 0x9e37_79b9_7f4a_7c15);
         let mut b = PairBatch {
-            n: 61,
+            n,
             ..Default::default()
         };
         for l in 0..BATCH {
-            let (dx, dy) = (2.4 * rnd() - 1.2, 2.4 * rnd() - 1.2);
+            let (dx, dy) = (2.4 * g.f() - 1.2, 2.4 * g.f() - 1.2);
             b.dx[l] = dx;
             b.dy[l] = dy;
             b.r2[l] = dx * dx + dy * dy;
-            b.dvx[l] = rnd() - 0.5;
-            b.dvy[l] = rnd() - 0.5;
-            b.wbar[l] = 4.0 * rnd() - 2.0;
-            let a = (rnd() * 4e9) as u32;
-            let c = (rnd() * 4e9) as u32;
+            b.dvx[l] = g.f() - 0.5;
+            b.dvy[l] = g.f() - 0.5;
+            b.wbar[l] = 4.0 * g.f() - 2.0;
+            let a = (g.f() * 4.2e9) as u32;
+            let c = (g.f() * 4.2e9) as u32;
+            // identical ids never form a pair
+            let c = if c == a { a ^ 1 } else { c };
             b.id_lo[l] = a.min(c);
             b.id_hi[l] = a.max(c);
             b.kp[l] = if l < 40 {
                 0
             } else {
-                (rnd() * nk as f64) as u32
+                (g.f() * nk as f64) as u32
             };
+            if l % 7 == 3 {
+                // r at a cutoff: exactly rc (masked), an ulp below, an ulp above
+                let rc = [1.0f64, 1.2, 0.8][l % 3];
+                let r2 = match (l / 7) % 4 {
+                    0 => rc * rc,
+                    1 => f64::from_bits((rc * rc).to_bits() - 1),
+                    2 => f64::from_bits((rc * rc).to_bits() + 1),
+                    // tiny r: clamped to 1e-9
+                    _ => 1e-300,
+                };
+                b.r2[l] = r2;
+                b.dx[l] = r2.sqrt() * 0.6;
+                b.dy[l] = -r2.sqrt() * 0.8;
+            }
         }
+        // the extreme ids
+        b.id_lo[5] = 0;
+        b.id_hi[5] = u32::MAX;
         b
     }
 
-    /// The AVX2 path is bitwise the scalar path (noise, kernel, masking), both noises.
-    #[test]
-    fn avx2_equals_scalar() {
-        if !have_avx2() {
-            return;
+    fn same(a: &PairOut, c: &PairOut, n: usize, torque: bool, what: &str) {
+        for l in 0..n {
+            assert_eq!(a.fx[l].to_bits(), c.fx[l].to_bits(), "{what}: fx lane {l}");
+            assert_eq!(a.fy[l].to_bits(), c.fy[l].to_bits(), "{what}: fy lane {l}");
+            assert_eq!(
+                a.vir[l].to_bits(),
+                c.vir[l].to_bits(),
+                "{what}: vir lane {l}"
+            );
+            if torque {
+                assert_eq!(a.tq[l].to_bits(), c.tq[l].to_bits(), "{what}: tq lane {l}");
+            }
         }
-        let params = [
-            PairParams::new(50.0, 45.0, 45.0, 1.0, 0.1, 0.005),
-            PairParams::new(25.0, 4.5, 0.0, 1.2, 0.1, 0.01),
-            PairParams::new(50.0, 45.0, 45.0, 0.0, 0.1, 0.005),
-        ];
+    }
+
+    /// Every SIMD path the CPU has is bitwise the scalar path (noise, kernel, masking), both
+    /// noises, both kernels, full and partial batches, shared and mixed kind pairs.
+    #[test]
+    fn simd_paths_equal_scalar() {
+        let params = params();
+        let paths: Vec<SimdPath> = SimdPath::ALL
+            .into_iter()
+            .filter(|p| *p != SimdPath::Scalar && p.supported())
+            .collect();
+        eprintln!("paths checked against scalar: {paths:?}");
+        let mut edge = 0;
         for noise in [Noise::Uniform, Noise::Gaussian] {
-            for seed in 0..20u64 {
-                let b = random_batch(seed, 3);
+            for seed in 0..40u64 {
+                let n = [BATCH, 61, 1, 0, 7, 8, 9, 16, 17, 33, 63][seed as usize % 11];
+                let nk = [1, 2, 4][seed as usize % 3];
+                let b = random_batch(seed, n, nk);
                 let env = PairEnv {
                     params: &params,
                     seed: seed as u32 * 77,
                     step: seed * 0x1_0000_0003,
                     noise,
                 };
-                let (mut a, mut c) = (PairOut::default(), PairOut::default());
-                evaluate::<true>(&env, &b, &mut a, true);
-                evaluate::<true>(&env, &b, &mut c, false);
-                for l in 0..b.n {
-                    assert_eq!(a.fx[l].to_bits(), c.fx[l].to_bits(), "fx lane {l}");
-                    assert_eq!(a.fy[l].to_bits(), c.fy[l].to_bits(), "fy lane {l}");
-                    assert_eq!(a.tq[l].to_bits(), c.tq[l].to_bits(), "tq lane {l}");
-                    assert_eq!(a.vir[l].to_bits(), c.vir[l].to_bits(), "vir lane {l}");
+                let mut want = PairOut::default();
+                for &path in &paths {
+                    let what = format!("{path:?} {noise:?} seed {seed} n {n}");
+                    let mut got = PairOut::default();
+                    evaluate_on::<true>(SimdPath::Scalar, &env, &b, &mut want);
+                    evaluate_on::<true>(path, &env, &b, &mut got);
+                    same(&got, &want, n, true, &what);
+                    evaluate_on::<false>(SimdPath::Scalar, &env, &b, &mut want);
+                    evaluate_on::<false>(path, &env, &b, &mut got);
+                    same(&got, &want, n, false, &what);
                 }
-                evaluate::<false>(&env, &b, &mut a, true);
-                evaluate::<false>(&env, &b, &mut c, false);
-                for l in 0..b.n {
-                    assert_eq!(a.fx[l].to_bits(), c.fx[l].to_bits(), "fx lane {l}");
-                    assert_eq!(a.fy[l].to_bits(), c.fy[l].to_bits(), "fy lane {l}");
-                    assert_eq!(a.vir[l].to_bits(), c.vir[l].to_bits(), "vir lane {l}");
-                }
+                edge += (0..n).filter(|l| l % 7 == 3).count();
             }
         }
+        assert!(edge > 50);
+    }
+
+    /// The kernel's edge lanes give what the reference says: exact zeros at and beyond a kind's
+    /// cutoff, finite forces for a tiny r, the same bits from every path.
+    #[test]
+    fn edge_lanes() {
+        let params = params();
+        let mut b = PairBatch {
+            n: 16,
+            ..Default::default()
+        };
+        let r2s = [
+            1.0,
+            f64::from_bits(1.0f64.to_bits() - 1),
+            f64::from_bits(1.0f64.to_bits() + 1),
+            1e-300,
+            0.64,
+            f64::from_bits(0.64f64.to_bits() - 1),
+            0.25,
+            5e-324,
+        ];
+        for l in 0..16 {
+            let r2: f64 = r2s[l % 8];
+            b.r2[l] = r2;
+            b.dx[l] = r2.sqrt();
+            b.dy[l] = 0.0;
+            b.dvx[l] = -1.0;
+            b.dvy[l] = 0.5;
+            b.wbar[l] = 1.0;
+            b.id_lo[l] = l as u32;
+            b.id_hi[l] = 100 + l as u32;
+            b.kp[l] = if l < 8 { 0 } else { 2 };
+        }
+        let env = PairEnv {
+            params: &params,
+            seed: 3,
+            step: 9,
+            noise: Noise::Uniform,
+        };
+        let mut want = PairOut::default();
+        evaluate_on::<true>(SimdPath::Scalar, &env, &b, &mut want);
+        for l in 0..16 {
+            let masked = b.r2[l] >= params[b.kp[l] as usize].r_cut.powi(2);
+            if masked {
+                assert!(want.fx[l] == 0.0 && want.vir[l] == 0.0, "lane {l}");
+            }
+            assert!(want.fx[l].is_finite() && want.tq[l].is_finite(), "lane {l}");
+        }
+        for path in SimdPath::ALL.into_iter().filter(|p| p.supported()) {
+            let mut got = PairOut::default();
+            evaluate_on::<true>(path, &env, &b, &mut got);
+            same(&got, &want, b.n, true, path.name());
+        }
+    }
+
+    #[test]
+    fn path_names() {
+        for p in SimdPath::ALL {
+            assert_eq!(SimdPath::parse(p.name()), Some(p));
+            assert_eq!(
+                SimdPath::parse(&format!(" {} ", p.name().to_uppercase())),
+                Some(p)
+            );
+        }
+        assert_eq!(SimdPath::parse("sse2"), None);
+        assert!(SimdPath::Scalar.supported());
     }
 }
