@@ -32,24 +32,76 @@ unsafe fn mulhilo16(c: __m512i, m: __m512i) -> (__m512i, __m512i) {
     (hi, lo)
 }
 
-/// Philox4x32-10 on sixteen counters (word k of lane l in `c[k]` lane l); returns output words
-/// 0 and 1 (the pair noise uses only those). `keys[r]` is the round key of round r.
+/// Philox4x32-10 on `K` × sixteen counters (word k of lane l of chain q in `c[q][k]` lane l);
+/// returns output words 0 and 1 of each chain (the pair noise uses only those). `keys[r]` is the
+/// round key of round r. The `K` independent chains are interleaved round by round, so that one
+/// chain's multiplies fill the latency of another's.
 #[inline(always)]
-unsafe fn philox16(c: [__m512i; 4], keys: &[(__m512i, __m512i); 10]) -> (__m512i, __m512i) {
+unsafe fn philox16<const K: usize>(
+    c: [[__m512i; 4]; K],
+    keys: &[(__m512i, __m512i); 10],
+) -> [(__m512i, __m512i); K] {
     let (m0, m1) = (_mm512_set1_epi64(M0), _mm512_set1_epi64(M1));
-    let [mut c0, mut c1, mut c2, mut c3] = c;
+    let mut c = c;
     for &(k0, k1) in keys {
-        let (hi0, lo0) = mulhilo16(c0, m0);
-        let (hi1, lo1) = mulhilo16(c2, m1);
-        // 0x96: a ^ b ^ c
-        let n0 = _mm512_ternarylogic_epi32::<0x96>(hi1, c1, k0);
-        let n2 = _mm512_ternarylogic_epi32::<0x96>(hi0, c3, k1);
-        c0 = n0;
-        c1 = lo1;
-        c2 = n2;
-        c3 = lo0;
+        for q in 0..K {
+            let [c0, c1, c2, c3] = c[q];
+            let (hi0, lo0) = mulhilo16(c0, m0);
+            let (hi1, lo1) = mulhilo16(c2, m1);
+            // 0x96: a ^ b ^ c
+            let n0 = _mm512_ternarylogic_epi32::<0x96>(hi1, c1, k0);
+            let n2 = _mm512_ternarylogic_epi32::<0x96>(hi0, c3, k1);
+            c[q] = [n0, lo1, n2, lo0];
+        }
     }
-    (c0, c1)
+    c.map(|[c0, c1, _, _]| (c0, c1))
+}
+
+/// The noise of lanes `l..l + 16 K` into `xi1`, `xi2`.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+unsafe fn noise<const K: usize>(
+    env: &PairEnv,
+    b: &PairBatch,
+    keys: &[(__m512i, __m512i); 10],
+    s_lo: __m512i,
+    s_hi: __m512i,
+    xi1: &mut [f64; BATCH],
+    xi2: &mut [f64; BATCH],
+    l: usize,
+) {
+    // SAFETY (loads/stores): l + 16 K <= BATCH (see the caller's loop).
+    let ctr: [[__m512i; 4]; K] = core::array::from_fn(|q| {
+        let lo = _mm512_loadu_si512(b.id_lo.as_ptr().add(l + 16 * q) as *const _);
+        let hi = _mm512_loadu_si512(b.id_hi.as_ptr().add(l + 16 * q) as *const _);
+        [lo, hi, s_lo, s_hi]
+    });
+    let w = philox16::<K>(ctr, keys);
+    for (q, &(w0, w1)) in w.iter().enumerate() {
+        let l = l + 16 * q;
+        match env.noise {
+            Noise::Uniform => {
+                let p1 = xi1.as_mut_ptr().add(l);
+                let p2 = xi2.as_mut_ptr().add(l);
+                _mm512_storeu_pd(p1, uniform(_mm512_castsi512_si256(w0)));
+                _mm512_storeu_pd(p1.add(8), uniform(_mm512_extracti64x4_epi64::<1>(w0)));
+                _mm512_storeu_pd(p2, uniform(_mm512_castsi512_si256(w1)));
+                _mm512_storeu_pd(p2.add(8), uniform(_mm512_extracti64x4_epi64::<1>(w1)));
+            }
+            Noise::Gaussian => {
+                // Box–Muller needs the platform's ln and sin_cos: scalar, as in every path
+                let mut a = [0u32; 16];
+                let mut c = [0u32; 16];
+                _mm512_storeu_si512(a.as_mut_ptr() as *mut _, w0);
+                _mm512_storeu_si512(c.as_mut_ptr() as *mut _, w1);
+                for k in 0..16 {
+                    let (u, v) = rng::unit_pair(Noise::Gaussian, [a[k], c[k], 0, 0]);
+                    xi1[l + k] = u;
+                    xi2[l + k] = v;
+                }
+            }
+        }
+    }
 }
 
 /// `unit_pair` Uniform on eight u32 words: ((x + 0.5) 2⁻³² − 0.5) √12, the same operations per
@@ -145,36 +197,20 @@ pub unsafe fn evaluate<const T: bool>(env: &PairEnv, b: &PairBatch, o: &mut Pair
     }
     let s_lo = _mm512_set1_epi32(env.step as u32 as i32);
     let s_hi = _mm512_set1_epi32((env.step >> 32) as u32 as i32);
-    // noise, sixteen lanes at a time (lanes past n compute garbage that is never read)
+    // noise, 32 lanes at a time in two interleaved chains while more than 16 are left, then 16
+    // (lanes past n compute garbage that is never read). l stays a multiple of 16, so with
+    // BATCH a multiple of 16: two chains run only at l < n - 16 <= BATCH - 16, hence
+    // l + 32 <= BATCH; one chain at l < n, hence l + 16 <= BATCH.
+    const _: () = assert!(BATCH % 16 == 0);
     let mut l = 0;
     while l < n {
-        // SAFETY (loads/stores): l + 16 <= BATCH because BATCH is a multiple of 16.
-        let lo = _mm512_loadu_si512(b.id_lo.as_ptr().add(l) as *const _);
-        let hi = _mm512_loadu_si512(b.id_hi.as_ptr().add(l) as *const _);
-        let (w0, w1) = philox16([lo, hi, s_lo, s_hi], &keys);
-        match env.noise {
-            Noise::Uniform => {
-                let p1 = xi1.as_mut_ptr().add(l);
-                let p2 = xi2.as_mut_ptr().add(l);
-                _mm512_storeu_pd(p1, uniform(_mm512_castsi512_si256(w0)));
-                _mm512_storeu_pd(p1.add(8), uniform(_mm512_extracti64x4_epi64::<1>(w0)));
-                _mm512_storeu_pd(p2, uniform(_mm512_castsi512_si256(w1)));
-                _mm512_storeu_pd(p2.add(8), uniform(_mm512_extracti64x4_epi64::<1>(w1)));
-            }
-            Noise::Gaussian => {
-                // Box–Muller needs the platform's ln and sin_cos: scalar, as in every path
-                let mut a = [0u32; 16];
-                let mut c = [0u32; 16];
-                _mm512_storeu_si512(a.as_mut_ptr() as *mut _, w0);
-                _mm512_storeu_si512(c.as_mut_ptr() as *mut _, w1);
-                for k in 0..16 {
-                    let (u, v) = rng::unit_pair(Noise::Gaussian, [a[k], c[k], 0, 0]);
-                    xi1[l + k] = u;
-                    xi2[l + k] = v;
-                }
-            }
+        if n - l > 16 {
+            noise::<2>(env, b, &keys, s_lo, s_hi, &mut xi1, &mut xi2, l);
+            l += 32;
+        } else {
+            noise::<1>(env, b, &keys, s_lo, s_hi, &mut xi1, &mut xi2, l);
+            l += 16;
         }
-        l += 16;
     }
     // kernel, eight lanes at a time (shared or gathered parameters), the tail lane by lane
     let mut l = 0;
