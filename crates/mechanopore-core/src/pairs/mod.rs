@@ -4,7 +4,7 @@
 //! register), AVX2 (`avx2.rs`: eight blocks, four pairs) and the scalar reference here.
 //!
 //! The paths are bitwise identical: the SIMD paths perform, lane by lane, exactly the IEEE
-//! operations of [`lane`] ([`fdpd_pair`], [`rng::unit_pair`]) in the same order (no fused
+//! operations of `lane` ([`fdpd_pair`], [`rng::unit_pair`]) in the same order (no fused
 //! multiply–add, no approximate reciprocal or square root, no flush-to-zero), so the machine a
 //! run happens on never changes its trajectory. Only the evaluation of a batch's independent
 //! pairs is vectorised; the caller adds the results to the particles in lane (pair) order. The
@@ -155,6 +155,7 @@ fn env_simd_path() -> SimdPath {
             eprintln!("mechanopore: MECHANOPORE_SIMD={v:?} is not scalar, avx2 or avx512; ignored");
             SimdPath::Avx512
         }),
+        // the highest path: `simd_path` lowers it to the best the CPU has
         _ => SimdPath::Avx512,
     })
 }
@@ -287,9 +288,10 @@ mod tests {
         ]
     }
 
-    /// `n` random pairs within r < 1.2 (some beyond a kind's cutoff) with distinct ids, lanes
-    /// `0..40` of kind pair 0 and the rest random among `nk`; lanes past `n` filled too (they
-    /// must be ignored). Every 7th lane is an edge case: r within an ulp of a cutoff, or tiny.
+    /// `n` random pairs with dx, dy uniform in [−1.2, 1.2) (many beyond a kind's cutoff) and
+    /// distinct ids, lanes `0..40` of kind pair 0 and the rest random among the first `nk`; lanes
+    /// past `n` filled too (they must be ignored). Every 7th lane is an edge case: r at a cutoff,
+    /// an ulp either side of it, or tiny.
     fn random_batch(seed: u64, n: usize, nk: usize) -> PairBatch {
         let mut g = Rnd(seed ^ 0x9e37_79b9_7f4a_7c15);
         let mut b = PairBatch {
