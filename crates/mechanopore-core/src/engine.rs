@@ -359,7 +359,7 @@ impl Engine {
             self.resolve_bounce(&candidates);
         }
         self.step += 1;
-        if self.step % self.model.sort_every == 0
+        if self.step.is_multiple_of(self.model.sort_every)
             || self.list.needs_rebuild(&self.pool, &self.st, domain)
         {
             self.rebuild_list(false);
@@ -368,7 +368,7 @@ impl Engine {
         self.compute_forces(lambda_dt);
         Kick::of(&self.model).apply(&self.pool, &mut self.st, &self.work);
         if let Some(f) = self.fields.as_mut() {
-            if self.step % f.every == 0 {
+            if self.step.is_multiple_of(f.every) {
                 f.accumulate(&self.st, domain.lx, domain.ly);
             }
         }
