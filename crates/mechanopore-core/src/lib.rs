@@ -46,6 +46,7 @@ pub mod observe;
 mod oracle;
 #[allow(unsafe_code)]
 pub mod pairs;
+pub mod portable;
 #[allow(unsafe_code)]
 mod parallel;
 pub mod rng;

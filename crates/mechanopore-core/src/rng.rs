@@ -6,6 +6,8 @@
 //! so a checkpoint needs no generator state. Every stream identifier lives in [`Stream`], the one
 //! registry of random streams, so two uses can never collide.
 
+use crate::portable;
+
 const M0: u32 = 0xD251_1F53;
 const M1: u32 = 0xCD9E_8D57;
 const W0: u32 = 0x9E37_79B9;
@@ -74,7 +76,8 @@ pub enum Noise {
     /// Uniform on [−√3, √3) (variance 1), as Groot & Warren and HOOMD-blue use; one 32-bit word
     /// per number, no transcendental functions.
     Uniform,
-    /// Standard normal by Box–Muller from two 32-bit words.
+    /// Standard normal by Box–Muller from two 32-bit words, with the logarithm and sine/cosine
+    /// of `portable.rs` (the same bits on every platform).
     Gaussian,
 }
 
@@ -96,9 +99,10 @@ pub fn unit_pair(noise: Noise, w: [u32; 4]) -> (f64, f64) {
             (to_open_unit(w[1]) - 0.5) * SQRT12,
         ),
         Noise::Gaussian => {
-            let r = (-2.0 * to_open_unit(w[0]).ln()).sqrt();
-            let theta = std::f64::consts::TAU * to_open_unit(w[1]);
-            let (s, c) = theta.sin_cos();
+            // Box–Muller with the portable logarithm and sine/cosine (`portable.rs`), not the
+            // platform's libm, so that the bits are the same on every machine
+            let r = (-2.0 * portable::ln(to_open_unit(w[0]))).sqrt();
+            let (s, c) = portable::sin_cos_turns(to_open_unit(w[1]));
             (r * c, r * s)
         }
     }
