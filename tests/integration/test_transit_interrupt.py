@@ -28,6 +28,7 @@ def _cfg():
 def test_interrupted_transit_resumes_with_every_frame(tmp_path, monkeypatch, signum):
     cfg = _cfg()
     cache = tmp_path / "cache"
+    before = signal.getsignal(signal.SIGINT)  # SIG_IGN where the test runs in the background
     whole = transit.run_transit(cfg, tmp_path / "whole", seed=1, flow_cache=cache)
     real = CapsuleSamples.sample
     calls = {"n": 0}
@@ -46,7 +47,7 @@ def test_interrupted_transit_resumes_with_every_frame(tmp_path, monkeypatch, sig
         assert int(z["step"][-1]) == 11 * cfg.protocol.sample_every
     monkeypatch.setattr(CapsuleSamples, "sample", real)
     # the handlers are put back: the signals are this process's again
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is before
     resumed = transit.run_transit(cfg, tmp_path / "part", seed=1, flow_cache=cache)
     assert resumed["frames"] == whole["frames"] == 600 // cfg.protocol.sample_every + 1
     with (

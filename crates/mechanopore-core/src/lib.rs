@@ -74,6 +74,8 @@ pub mod walls;
 /// - 3: the Verlet neighbour list with a skin (`neighbors/verlet.rs`): the pairs are summed in
 ///   the list's order and the arrays are sorted at each rebuild, which changes the bits of every
 ///   trajectory (not its statistics); checkpoints carry the reference positions `x_ref`, `y_ref`.
+///   The Gaussian noise also changed in this version: its logarithm and sine/cosine are
+///   `portable.rs`'s instead of the platform's libm, so its bits are the same on every machine.
 pub const TRAJECTORY_VERSION: u32 = 3;
 
 pub use engine::Engine;
