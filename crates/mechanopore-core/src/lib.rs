@@ -51,9 +51,9 @@ pub mod observe;
 mod oracle;
 #[allow(unsafe_code)]
 pub mod pairs;
-pub mod portable;
 #[allow(unsafe_code)]
 mod parallel;
+pub mod portable;
 pub mod rng;
 pub mod state;
 pub mod walls;
