@@ -190,6 +190,17 @@ def transit(
     )
 
 
+#: The executor options shared by ``study`` and ``sweep``.
+SCHEDULER_OPTION = typer.Option(
+    None, "--scheduler", help="Dask scheduler address to run on, e.g. tcp://host:8786."
+)
+CLUSTER_OPTION = typer.Option(
+    None,
+    "--cluster",
+    help="Start a Dask cluster: slurm, pbs, sge, lsf, htcondor (dask-jobqueue) or local.",
+)
+
+
 @app.command()
 def study(
     name: str = typer.Argument("paper", help="The study: 'paper' (Rajkamal & Vedantam 2021)."),
@@ -197,14 +208,8 @@ def study(
     seeds: int | None = typer.Option(None, "--seeds", min=1, help="Seeds per width."),
     out_dir: Path = typer.Option(Path("study"), "--out", help="Study folder."),
     jobs: int = typer.Option(2, "--jobs", min=1, help="Runs in parallel (one thread each)."),
-    scheduler: str | None = typer.Option(
-        None, "--scheduler", help="Run on a Dask scheduler, e.g. tcp://host:8786."
-    ),
-    cluster: str | None = typer.Option(
-        None,
-        "--cluster",
-        help="Start a Dask cluster: slurm, pbs, sge, lsf, htcondor (dask-jobqueue) or local.",
-    ),
+    scheduler: str | None = SCHEDULER_OPTION,
+    cluster: str | None = CLUSTER_OPTION,
     progress: bool = typer.Option(True, "--progress/--no-progress", help="Progress display."),
     membrane: str = typer.Option(
         "permeable",
@@ -369,14 +374,8 @@ def sweep(
     jobs: int = typer.Option(
         1, "--jobs", min=1, help="Local worker processes (or cluster workers with --cluster)."
     ),
-    scheduler: str | None = typer.Option(
-        None, "--scheduler", help="Dask scheduler address, e.g. tcp://host:8786."
-    ),
-    cluster: str | None = typer.Option(
-        None,
-        "--cluster",
-        help="Start a Dask cluster: slurm, pbs, sge, lsf, htcondor (dask-jobqueue) or local.",
-    ),
+    scheduler: str | None = SCHEDULER_OPTION,
+    cluster: str | None = CLUSTER_OPTION,
     threads_per_run: int = typer.Option(
         1,
         "--threads-per-run",
