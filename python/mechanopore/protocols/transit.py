@@ -32,6 +32,7 @@ import hashlib
 import json
 import os
 import time
+from collections.abc import Callable
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
@@ -172,79 +173,91 @@ def quiescent_cache_key(cfg: RunConfig) -> str:
     )
 
 
-def quiescent_reference(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[str, Any]:
-    """l0_q, rest area and fluid inside of the capsule at rest (cached in ``cache``)."""
-    p = cfg.protocol
-    box = p.quiescent_box
-    key = quiescent_cache_key(cfg)
-    path = cache / f"quiescent_{key}.npz"
-    with _locked(cache / f".quiescent_{key}.lock"):
+def _cached(cache: Path, name: str, make: Callable[[], dict[str, Any]]) -> dict[str, Any]:
+    """The arrays of ``cache/NAME.npz``, made by ``make()`` under an exclusive lock when missing,
+    so that parallel runs make a shared reference once. ``computed_here`` says whether this
+    call made it (the study's time by stage counts it once); ``wall_time_s`` is what making it
+    took."""
+    path = cache / f"{name}.npz"
+    with _locked(cache / f".{name}.lock"):
         if path.exists():
             with np.load(path) as z:
                 return {k: z[k] for k in z.files} | {"computed_here": False}
         t0 = time.perf_counter()
-        qcfg = parse_config(
-            dict(
-                cfg.model_dump(by_alias=True),
-                channel={"kind": "periodic", "length": box, "height": box},
-                flow={"body_force": 0.0},
-                capsule=dict(cfg.capsule.model_dump(), centres=[[box / 2, box / 2]]),
-                protocol=dict(cfg.protocol.model_dump(), target_x=box),
-            )
-        )
-        # physics.md §6.1: fill and soft-start the fluid first, then place the capsule in the
-        # relaxed fluid (placing it before the soft start lets the explosive relaxation of the
-        # random start expel interior fluid through the membrane: -1 % area instead of +2 %)
-        fluid = make_engine(
-            qcfg.engine_model(p.develop_seed), initial_state(qcfg, p.develop_seed), threads=threads
-        )
-        _soft_start(fluid, qcfg)
-        ins = insert_capsules(qcfg, state_of(fluid), seed=p.develop_seed, velocity_field=False)
-        caps = ins.capsules
-        e = make_engine(
-            engine_model(qcfg, p.develop_seed, ins), ins.state, step=fluid.step, threads=threads
-        )
-        run_steps(e, p.quiescent_equilibrate, "quiescent equilibration")
-        track = CapsuleTracker(caps[0][0], caps[0][1], box)
-        lengths, areas, inside, wrong, iso, radial = [], [], [], [], [], []
-        done = 0
-        while done < p.quiescent_average:
-            n = min(p.sample_every, p.quiescent_average - done)
-            run_steps(e, n, "quiescent average")
-            done += n
-            beads, centre = track.sample(e)
-            bonds = np.linalg.norm(np.roll(beads, -1, axis=0) - beads, axis=1)
-            lengths.append(bonds)
-            x, y = beads[:, 0], beads[:, 1]
-            area = 0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)
-            areas.append(area)
-            iso.append(4.0 * np.pi * area / bonds.sum() ** 2)
-            radial.append(np.linalg.norm(beads - centre, axis=1).std())
-            if len(lengths) % 50 == 1:
-                n_in, n_wrong = interior_counts(e, ins.interior, [caps[0][0]])
-                inside.append(n_in)
-                wrong.append(n_wrong)
-        lengths = np.array(lengths)
-        out = {
-            "l0_q": float(lengths.mean()),
-            "bond_std": float(lengths.std()),
-            "area_q": float(np.mean(areas)),
-            "area_series": np.array(areas),
-            "mean_bond_series": lengths.mean(axis=1),
-            "n_inside": np.array(inside),
-            "n_wrong_side": np.array(wrong),
-            "n_inserted": len(ins.interior[0]),
-            "fill_change": ins.filled[0],
-            "ring_area_at_insertion": polygon_area(ring_points(qcfg, qcfg.capsule.centres[0])),
-            "isoperimetric": float(np.mean(iso)),
-            "radial_std": float(np.mean(radial)),
-            "spring_rest": qcfg.capsule.rest_length(),
-            "A0": qcfg.capsule.reference_area(),
-            "wall_time_s": time.perf_counter() - t0,
-            "particle_steps": e.n * e.step,  # the fluid's soft start counted at this n
-        }
+        out = make()
+        out["wall_time_s"] = time.perf_counter() - t0
         atomic_savez(path, **out)
         return out | {"computed_here": True}
+
+
+def quiescent_reference(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[str, Any]:
+    """l0_q, rest area and fluid inside of the capsule at rest (cached in ``cache``)."""
+    return _cached(cache, f"quiescent_{quiescent_cache_key(cfg)}", lambda: _quiescent(cfg, threads))
+
+
+def _quiescent(cfg: RunConfig, threads: int) -> dict[str, Any]:
+    p = cfg.protocol
+    box = p.quiescent_box
+    qcfg = parse_config(
+        dict(
+            cfg.model_dump(by_alias=True),
+            channel={"kind": "periodic", "length": box, "height": box},
+            flow={"body_force": 0.0},
+            capsule=dict(cfg.capsule.model_dump(), centres=[[box / 2, box / 2]]),
+            protocol=dict(cfg.protocol.model_dump(), target_x=box),
+        )
+    )
+    # physics.md §6.1: fill and soft-start the fluid first, then place the capsule in the
+    # relaxed fluid (placing it before the soft start lets the explosive relaxation of the
+    # random start expel interior fluid through the membrane: -1 % area instead of +2 %)
+    fluid = make_engine(
+        qcfg.engine_model(p.develop_seed), initial_state(qcfg, p.develop_seed), threads=threads
+    )
+    _soft_start(fluid, qcfg)
+    ins = insert_capsules(qcfg, state_of(fluid), seed=p.develop_seed, velocity_field=False)
+    caps = ins.capsules
+    e = make_engine(
+        engine_model(qcfg, p.develop_seed, ins), ins.state, step=fluid.step, threads=threads
+    )
+    run_steps(e, p.quiescent_equilibrate, "quiescent equilibration")
+    track = CapsuleTracker(caps[0][0], caps[0][1], box)
+    lengths, areas, inside, wrong, iso, radial = [], [], [], [], [], []
+    done = 0
+    while done < p.quiescent_average:
+        n = min(p.sample_every, p.quiescent_average - done)
+        run_steps(e, n, "quiescent average")
+        done += n
+        beads, centre = track.sample(e)
+        bonds = np.linalg.norm(np.roll(beads, -1, axis=0) - beads, axis=1)
+        lengths.append(bonds)
+        x, y = beads[:, 0], beads[:, 1]
+        area = 0.5 * np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)
+        areas.append(area)
+        iso.append(4.0 * np.pi * area / bonds.sum() ** 2)
+        radial.append(np.linalg.norm(beads - centre, axis=1).std())
+        if len(lengths) % 50 == 1:
+            n_in, n_wrong = interior_counts(e, ins.interior, [caps[0][0]])
+            inside.append(n_in)
+            wrong.append(n_wrong)
+    lengths = np.array(lengths)
+    out = {
+        "l0_q": float(lengths.mean()),
+        "bond_std": float(lengths.std()),
+        "area_q": float(np.mean(areas)),
+        "area_series": np.array(areas),
+        "mean_bond_series": lengths.mean(axis=1),
+        "n_inside": np.array(inside),
+        "n_wrong_side": np.array(wrong),
+        "n_inserted": len(ins.interior[0]),
+        "fill_change": ins.filled[0],
+        "ring_area_at_insertion": polygon_area(ring_points(qcfg, qcfg.capsule.centres[0])),
+        "isoperimetric": float(np.mean(iso)),
+        "radial_std": float(np.mean(radial)),
+        "spring_rest": qcfg.capsule.rest_length(),
+        "A0": qcfg.capsule.reference_area(),
+        "particle_steps": e.n * e.step,  # the fluid's soft start counted at this n
+    }
+    return out
 
 
 # -------------------------------------------------------------------- 2. flow development
@@ -272,56 +285,51 @@ def flow_cache_key(cfg: RunConfig) -> str:
 
 def developed_flow(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[str, Any]:
     """The developed fluid-only flow of the channel (state, fields, flux history; cached)."""
+    return _cached(cache, f"flow_{flow_cache_key(cfg)}", lambda: _develop(cfg, threads))
+
+
+def _develop(cfg: RunConfig, threads: int) -> dict[str, Any]:
     p = cfg.protocol
-    key = flow_cache_key(cfg)
-    path = cache / f"flow_{key}.npz"
-    with _locked(cache / f".flow_{key}.lock"):
-        if path.exists():
-            with np.load(path) as z:
-                return {k: z[k] for k in z.files} | {"computed_here": False}
-        t0 = time.perf_counter()
-        st = initial_state(cfg, p.develop_seed)
-        model = cfg.engine_model(p.develop_seed)
-        model["body_force"] = [0.0, 0.0]
-        e = make_engine(model, st, threads=threads)
-        _soft_start(e, cfg)
-        e.set_body_force(cfg.flow.body_force, cfg.flow.body_force_y)
-        nx = max(1, round(cfg.channel.length / cfg.run.field_bin))
-        ny = max(1, round(cfg.channel.height / cfg.run.field_bin))
-        e.enable_fields(nx, ny, max(1, cfg.run.fields_every))
-        flux, steady = [], False
-        samples = max(1, p.develop_window // 100)
-        for w in range(p.develop_max_windows):
-            e.reset_fields()
-            acc = 0.0
-            for _ in range(samples):
-                run_steps(e, p.develop_window // samples, "flow development")
-                t = e.thermo()
-                acc += t["px"] / (cfg.system.mass * t["n"])
-            flux.append(acc / samples)
-            if w + 1 >= max(2, p.develop_min_windows):
-                change = abs(flux[-1] - flux[-2]) / max(abs(flux[-1]), 1e-12)
-                if change < p.develop_tolerance:
-                    steady = True
-                    break
-        f = e.fields()
-        sums = np.asarray(f["sums"]).reshape(f["n_kinds"], 7, f["nx"], f["ny"])
-        s, ch = cfg.system, cfg.channel
-        means = field_means(sums, int(f["samples"]), ch.length, ch.height, s.mass, s.inertia)
-        out = {
-            **state_of(e, CHECKPOINT_KEYS),
-            "engine_step": e.step,
-            "flux_history": np.array(flux),
-            "steady": steady,
-            "crossings": int(e.thermo()["wall_crossings"]),
-            "field_sums": sums,
-            "field_samples": int(f["samples"]),
-            **{f"field_{k}": v for k, v in means.items()},
-            "wall_time_s": time.perf_counter() - t0,
-            "particle_steps": e.n * e.step,
-        }
-        atomic_savez(path, **out)
-        return out | {"computed_here": True}
+    st = initial_state(cfg, p.develop_seed)
+    model = cfg.engine_model(p.develop_seed)
+    model["body_force"] = [0.0, 0.0]
+    e = make_engine(model, st, threads=threads)
+    _soft_start(e, cfg)
+    e.set_body_force(cfg.flow.body_force, cfg.flow.body_force_y)
+    nx = max(1, round(cfg.channel.length / cfg.run.field_bin))
+    ny = max(1, round(cfg.channel.height / cfg.run.field_bin))
+    e.enable_fields(nx, ny, max(1, cfg.run.fields_every))
+    flux, steady = [], False
+    samples = max(1, p.develop_window // 100)
+    for w in range(p.develop_max_windows):
+        e.reset_fields()
+        acc = 0.0
+        for _ in range(samples):
+            run_steps(e, p.develop_window // samples, "flow development")
+            t = e.thermo()
+            acc += t["px"] / (cfg.system.mass * t["n"])
+        flux.append(acc / samples)
+        if w + 1 >= max(2, p.develop_min_windows):
+            change = abs(flux[-1] - flux[-2]) / max(abs(flux[-1]), 1e-12)
+            if change < p.develop_tolerance:
+                steady = True
+                break
+    f = e.fields()
+    sums = np.asarray(f["sums"]).reshape(f["n_kinds"], 7, f["nx"], f["ny"])
+    s, ch = cfg.system, cfg.channel
+    means = field_means(sums, int(f["samples"]), ch.length, ch.height, s.mass, s.inertia)
+    out = {
+        **state_of(e, CHECKPOINT_KEYS),
+        "engine_step": e.step,
+        "flux_history": np.array(flux),
+        "steady": steady,
+        "crossings": int(e.thermo()["wall_crossings"]),
+        "field_sums": sums,
+        "field_samples": int(f["samples"]),
+        **{f"field_{k}": v for k, v in means.items()},
+        "particle_steps": e.n * e.step,
+    }
+    return out
 
 
 # ------------------------------------------------------------------------------ 3+4. transit
