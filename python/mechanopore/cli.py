@@ -422,7 +422,7 @@ def sweep(
     )
     if res.interrupted:
         raise typer.Exit(130)
-    if res.failed:
+    if res.failed or res.incomplete:
         raise typer.Exit(1)
 
 

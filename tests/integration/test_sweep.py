@@ -377,11 +377,12 @@ def test_execute_run_never_raises(tmp_path):
         RunTask(**{**task.__dict__, "config": {"channel": {"kind": "round"}}, "run_id": "y"})
     )
     assert bad_config["status"] == "failed" and "channel.kind" in bad_config["error"]
-    # an incomplete transit is a failed row whose error says why (the summary's warnings)
+    # an incomplete transit is an "incomplete" row whose error says why (the summary's
+    # warnings), as in the paper study
     stuck = execute_run(
         RunTask(**{**task.__dict__, "runner": "sweep_fake_runner:run_incomplete", "run_id": "z"})
     )
-    assert stuck["status"] == "failed"
+    assert stuck["status"] == "incomplete"
     assert stuck["error"] == "status 'incomplete': the capsule did not reach x = 265.0"
     # the metrics layout of analysis.transit: scalars nested under "scalars"
     metrics = {"scalars": {"rho_peak": np.float64(3.0), "shape_exit": "egg"}, "arr": np.ones(3)}

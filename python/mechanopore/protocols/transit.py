@@ -39,7 +39,6 @@ from typing import Any
 
 import numpy as np
 
-from mechanopore import geometry
 from mechanopore.analysis.fields import field_means
 from mechanopore.config import (
     RunConfig,
@@ -81,6 +80,7 @@ from mechanopore.simulation import initial_state
 __all__ = [
     "CapsuleTracker",
     "developed_flow",
+    "finished_summary",
     "polygon_centroid",
     "quiescent_reference",
     "regions",
@@ -358,7 +358,7 @@ def run_transit(
         )
     cfg = cfg.with_overrides(seed=seed)
     cache = Path(flow_cache) if flow_cache is not None else folder.root / "cache"
-    finished = _finished_summary(cfg, folder)
+    finished = finished_summary(cfg, folder)
     if finished is not None:
         return finished
     write_engine_stamp(folder.root)  # before the config: a folder with a config has its stamp
@@ -377,7 +377,7 @@ def run_transit(
     return transit.finish(status, q, flow, warnings, time.perf_counter() - t_start)
 
 
-def _finished_summary(cfg: RunConfig, folder: RunFolder) -> dict[str, Any] | None:
+def finished_summary(cfg: RunConfig, folder: RunFolder) -> dict[str, Any] | None:
     """The summary of a complete transit of this configuration in ``folder`` (None when it
     holds none yet); a folder of another configuration or engine is refused."""
     if not folder.config.exists():
@@ -551,7 +551,7 @@ class _Transit:
         records = self.samples.records
         beads = np.array(records["beads"])
         ch = cfg.channel
-        walls = geometry.wall_polylines(ch)
+        walls = ch.to_geometry().walls
         x, y = beads[..., 0], beads[..., 1]
         areas = 0.5 * np.sum(x * np.roll(y, -1, axis=1) - np.roll(x, -1, axis=1) * y, axis=1)
         atomic_savez(

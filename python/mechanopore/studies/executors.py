@@ -230,8 +230,9 @@ def execute_run(task: RunTask) -> dict[str, Any]:
     "pid", "finished_at"}`` where ``status`` is ``"complete"``, ``"failed"`` (``error`` says
     which stage failed and why; the traceback is written to ``<folder>/sweep_error.txt``) or
     ``"interrupted"`` (the runner returned that status, or SIGINT arrived; the folder is
-    resumable). ``metrics`` keeps only the scalar values of the metrics dict (see
-    :func:`scalar_metrics`).
+    resumable) or ``"incomplete"`` (the runner returned that status: it ran to its step limit
+    without reaching its goal; ``error`` gives its warnings). ``metrics`` keeps only the scalar
+    values of the metrics dict (see :func:`scalar_metrics`).
     """
     os.environ["RAYON_NUM_THREADS"] = str(task.threads)
     t0 = time.perf_counter()
@@ -259,7 +260,10 @@ def execute_run(task: RunTask) -> dict[str, Any]:
                 summary = runner(cfg, folder, seed=task.seed, **kwargs)
                 status = summary.get("status") if isinstance(summary, Mapping) else None
                 if status != "complete":
-                    outcome["status"] = "interrupted" if status == "interrupted" else "failed"
+                    # an interrupted or incomplete run keeps its status (an incomplete transit:
+                    # the capsule did not reach its target); anything else is a failure
+                    kept = status if status in ("interrupted", "incomplete") else "failed"
+                    outcome["status"] = kept
                     detail = summary.get("error") if isinstance(summary, Mapping) else None
                     if not detail and isinstance(summary, Mapping) and summary.get("warnings"):
                         # e.g. an incomplete transit: "the capsule did not reach x = ..."

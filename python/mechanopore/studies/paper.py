@@ -28,10 +28,20 @@ from pathlib import Path
 from typing import Any
 
 from mechanopore.config import parse_config
+from mechanopore.engine import SimulationError
 from mechanopore.io.atomic import write_json
-from mechanopore.io.progress import ProgressBar
-from mechanopore.io.provenance import engine_mismatch, provenance
-from mechanopore.studies.executors import Executor, Interrupt, LocalExecutor, RunTask
+from mechanopore.io.layout import RunFolder
+from mechanopore.io.provenance import provenance
+from mechanopore.protocols.transit import finished_summary
+from mechanopore.studies.executors import (
+    Executor,
+    Interrupt,
+    LocalExecutor,
+    RunTask,
+    scalar_metrics,
+)
+from mechanopore.studies.progress import RunsProgress
+from mechanopore.studies.rows import RowSpec, RowStore, StoreError, config_hash
 
 PAPER_WIDTHS = (8.0, 12.0, 16.0)
 PAPER_STRAIGHT = (0.04, 0.08, 0.2, 0.5)
@@ -50,6 +60,9 @@ class StudyRun:
     series: str
     params: dict[str, Any]
     config: dict[str, Any] = field(repr=False)
+    #: the hash of its physics (:func:`mechanopore.studies.rows.config_hash`): the row store's
+    #: check that a finished row is of this configuration
+    config_hash: str = ""
 
     @property
     def seed(self) -> int:
@@ -143,6 +156,7 @@ def study_runs(
                 series,
                 {"constriction_width": width, "body_force": force, "seed": seed},
                 cfg.model_dump(by_alias=True),
+                config_hash(cfg.model_dump(mode="json", by_alias=True)),
             )
         )
 
@@ -170,15 +184,49 @@ def summary_scalars(folder: str | Path) -> dict[str, Any]:
     return {k: v for k, v in summary.items() if isinstance(v, int | float | bool)}
 
 
-def _folder_status(folder: Path) -> str | None:
-    """The status a run folder's summary gives (None: no summary of this engine's version)."""
-    summ = folder / "summary.json"
-    if not summ.exists() or engine_mismatch(folder) is not None:
-        return None
-    try:
-        return json.loads(summ.read_text()).get("status")
-    except ValueError:
-        return None
+#: The parameter columns of a study's ``results.csv`` (the seed has a column of its own).
+PARAMETERS = ("series", "constriction_width", "body_force")
+
+
+def _row_specs(runs: list[StudyRun]) -> list[RowSpec]:
+    """The row store's view of the runs: a point per (series, width, force), in run order."""
+    points: dict[tuple[Any, ...], int] = {}
+    specs = []
+    for r in runs:
+        values = {"series": r.series, **{k: r.params[k] for k in PARAMETERS[1:]}}
+        point = points.setdefault(tuple(values.values()), len(points))
+        specs.append(RowSpec(r.name, point, values, r.seed, r.config_hash))
+    return specs
+
+
+def _reconcile(store: RowStore, runs: list[StudyRun], out: Path) -> None:
+    """Makes the rows agree with the run folders, which hold the results the report reads: a
+    run counts as complete only when its folder holds a complete transit of its configuration
+    by this engine (what a rerun of the transit would return without running).
+
+    * A folder made before studies kept rows gets the row of its finished run from its
+      summary (nothing finished is run again).
+    * A complete row whose folder no longer confirms it (deleted, or another engine's) is
+      dropped, and the run goes to the executor again (whose transit then says why it
+      cannot use the folder, if it cannot)."""
+    for r in runs:
+        folder = out / "runs" / r.name
+        try:
+            summary = finished_summary(parse_config(r.config), RunFolder(folder))
+        except (SimulationError, OSError, ValueError):
+            summary = None
+        if summary is None:
+            if store.is_complete(r.name):
+                store.forget(r.name)
+        elif not store.is_complete(r.name):
+            store.record(
+                r.name,
+                {
+                    "status": "complete",
+                    "metrics": scalar_metrics(summary_scalars(folder)),
+                    "wall_time_s": summary.get("wall_time_s"),
+                },
+            )
 
 
 def run_study(
@@ -198,9 +246,12 @@ def run_study(
     model's study (membrane and bending constant): another is refused (StudyError).
 
     The runs go through the sweeps' executor (:mod:`mechanopore.studies.executors`): ``jobs``
-    local worker processes by default, or the ``executor`` given (a Dask cluster). Ctrl-C or
-    SIGTERM stops it: no queued run starts, the running ones checkpoint and stop, and
-    ``study.json`` agrees with the run folders; the result then has ``interrupted`` set."""
+    local worker processes by default, or the ``executor`` given (a Dask cluster), and their
+    rows into the sweeps' row store (:mod:`mechanopore.studies.rows`: ``rows/<run>.json`` and
+    ``results.csv``), which is what a rerun resumes from. ``study.json`` describes the study
+    and lists its runs with the status of their rows. Ctrl-C or SIGTERM stops it: no queued
+    run starts, the running ones checkpoint and stop, and the result has ``interrupted``
+    set."""
     out = Path(out_dir)
     index = out / "study.json"
     if index.exists():
@@ -216,17 +267,15 @@ def run_study(
     seeds = seeds if seeds is not None else (1 if quick else 3)
     runs = study_runs(quick=quick, seeds=seeds, membrane=membrane, bending=bending)
     t0 = time.perf_counter()
-    # a run of another engine version is not done: its transit refuses the folder, and the
-    # study reports that run as failed with the reason
-    status: dict[str, dict[str, Any]] = {
-        r.name: {"status": "complete", "error": None}
-        for r in runs
-        if _folder_status(out / "runs" / r.name) == "complete"
-    }
+    try:
+        store = RowStore(out, _row_specs(runs), PARAMETERS)
+    except StoreError as exc:
+        raise StudyError(str(exc)) from None
+    _reconcile(store, runs, out)
 
     def write_index() -> None:
         write_json(
-            out / "study.json",
+            index,
             {
                 "name": "quick" if quick else "paper",
                 "membrane": membrane,
@@ -235,6 +284,7 @@ def run_study(
                 "jobs": jobs,
                 "executor": ex.describe(),
                 "wall_time_s": time.perf_counter() - t0,
+                "results": "results.csv",
                 "runs": [
                     {
                         "name": r.name,
@@ -242,7 +292,8 @@ def run_study(
                         "params": r.params,
                         "folder": f"runs/{r.name}",
                         "quick": quick,
-                        **status.get(r.name, {"status": "pending", "error": None}),
+                        "status": store.status(r.name) or "pending",
+                        "error": (store.rows.get(r.name) or {}).get("error") or None,
                     }
                     for r in runs
                 ],
@@ -251,12 +302,9 @@ def run_study(
         )
 
     def on_result(task: RunTask, outcome: dict[str, Any]) -> None:
-        # the folder is the truth: an incomplete transit is "incomplete", not "failed"
-        found = _folder_status(Path(task.folder))
-        st = found if found in ("complete", "incomplete") else outcome["status"]
-        status[task.run_id] = {"status": st, "error": outcome.get("error") or None}
+        row = store.record(task.run_id, outcome)
         write_index()
-        bar.refresh(force=True)
+        bar.finished(task.run_id, row["status"])
 
     tasks = [
         RunTask(
@@ -271,35 +319,32 @@ def run_study(
             flow_cache=str((out / "cache").resolve()),
         )
         for r in runs
-        if r.name not in status
+        if not store.is_complete(r.name)
     ]
     ex = executor if executor is not None else LocalExecutor(max(1, jobs), threads=1)
     write_index()
-    bar = _StudyProgress(progress and bool(tasks), out, [r.name for r in runs], status)
+    store.write_csv()
+    done = {r.name: "complete" for r in runs if store.is_complete(r.name)}
+    bar = RunsProgress(
+        progress and bool(tasks), "study", out / "runs", [r.name for r in runs], done
+    )
     interrupt = Interrupt()
     try:
         with interrupt.installed(), bar:
-            ex.execute(
-                tasks, on_result=on_result, on_running=lambda n: bar.refresh(), interrupt=interrupt
-            )
+            ex.execute(tasks, on_result=on_result, on_running=bar.set_running, interrupt=interrupt)
     finally:
         if executor is None:
             ex.close()
-        if interrupt.stop.is_set():
-            # a run whose summary says it finished is recorded so, whatever the stop did
-            for r in runs:
-                st = _folder_status(out / "runs" / r.name)
-                if st in ("complete", "incomplete", "failed") and r.name not in status:
-                    status[r.name] = {"status": st, "error": None}
         write_index()
     interrupted = interrupt.stop.is_set()
+    status = {r.name: store.status(r.name) for r in runs}
     result = {
         "study_dir": str(out),
         "wall_time_s": time.perf_counter() - t0,
-        "failed": [n for n, s in status.items() if s["status"] == "failed"],
-        "incomplete": [n for n, s in status.items() if s["status"] == "incomplete"],
+        "failed": [n for n, s in status.items() if s == "failed"],
+        "incomplete": [n for n, s in status.items() if s == "incomplete"],
         "runs": len(runs),
-        "complete": sum(1 for s in status.values() if s["status"] == "complete"),
+        "complete": sum(1 for s in status.values() if s == "complete"),
         "interrupted": interrupted,
     }
     if interrupted:
@@ -341,46 +386,3 @@ def study_stages(out: Path, names: list[str], report_s: float = 0.0) -> dict[str
 
 #: The stages of a study run, in the order they happen (``protocols.transit``'s summary).
 STAGES = ("quiescent", "flow_development", "transit")
-
-
-class _StudyProgress(ProgressBar):
-    """One progress display across all runs: each run's fraction from its progress.json."""
-
-    def __init__(
-        self, enabled: bool, out: Path, names: list[str], status: dict[str, dict[str, Any]]
-    ):
-        super().__init__(
-            enabled,
-            float(len(names)),
-            "[bold]study[/] {task.fields[info]}",
-            "{task.percentage:>5.1f} %",
-            info="",
-        )
-        self.out, self.names, self.status = out, names, status
-
-    def __exit__(self, *exc: Any) -> bool:
-        self.refresh(force=True)
-        return super().__exit__(*exc)
-
-    def refresh(self, force: bool = False) -> None:
-        """Sums the runs' fractions (at most twice a second unless ``force``)."""
-        if not self.enabled:
-            return
-        now = time.monotonic()
-        if not force and now - getattr(self, "_last", 0.0) < 0.5:
-            return
-        self._last = now
-        total = 0.0
-        for n in self.names:
-            if self.status.get(n, {}).get("status") in ("complete", "failed", "incomplete"):
-                total += 1.0
-                continue
-            try:
-                total += json.loads((self.out / "runs" / n / "progress.json").read_text())[
-                    "fraction"
-                ]
-            except (OSError, ValueError, KeyError):
-                pass
-        done = sum(1 for s in self.status.values() if s["status"] == "complete")
-        failed = sum(1 for s in self.status.values() if s["status"] == "failed")
-        self.update(total, info=f"{done}/{len(self.names)} done, {failed} failed")

@@ -67,7 +67,6 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from mechanopore.config import ConfigError, RunConfig, dump_config, load_config, parse_config
 from mechanopore.io.atomic import atomic_write_text, write_json
-from mechanopore.io.provenance import UNSTAMPED_VERSION, trajectory_version
 from mechanopore.io.results import META_COLUMNS
 from mechanopore.studies.executors import (
     Executor,
@@ -76,7 +75,9 @@ from mechanopore.studies.executors import (
     make_executor,
     resolve_callable,
 )
+from mechanopore.studies.progress import RunsProgress
 from mechanopore.studies.reuse import reuse_caches, reuse_runs
+from mechanopore.studies.rows import RowSpec, RowStore, StoreError, config_hash, read_rows
 
 __all__ = [
     "DEFAULT_LOADER",
@@ -352,13 +353,8 @@ def _coerce(value: Any, like: Any) -> Any:
 
 
 def _config_hash(cfg: RunConfig) -> str:
-    """Hash of a point's physics: the resolved config without ``run.threads`` and ``run.seed``
-    (the seed is part of the run's name; each run sets its own)."""
-    data = cfg.model_dump(mode="json", by_alias=True)
-    data.get("run", {}).pop("threads", None)
-    data.get("run", {}).pop("seed", None)
-    text = json.dumps(data, sort_keys=True, separators=(",", ":"))
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+    """Hash of a point's physics (:func:`mechanopore.studies.rows.config_hash`)."""
+    return config_hash(cfg.model_dump(mode="json", by_alias=True))
 
 
 def _point_slugs(points: list[dict[str, Any]]) -> list[str]:
@@ -591,74 +587,23 @@ def load_sweep(path: str | os.PathLike, *, check_callables: bool = True) -> Swee
 # ------------------------------------------------------------------------------ result rows
 
 
-def _row_csv_value(value: Any) -> Any:
-    if isinstance(value, (list, dict)):
-        return json.dumps(value, separators=(",", ":"))
-    return value
-
-
-def read_rows(out_dir: str | os.PathLike) -> list[dict[str, Any]]:
-    """Every row file under ``out_dir/rows`` (unreadable files skipped)."""
-    rows = []
-    for path in sorted((Path(out_dir) / "rows").glob("*.json")):
-        try:
-            rows.append(json.loads(path.read_text(encoding="utf-8")))
-        except (OSError, json.JSONDecodeError):
-            continue
-    return rows
-
-
-class _Store:
-    """Result rows of one sweep folder: one JSON file per run plus the gathered CSV."""
+class _Store(RowStore):
+    """The row store (:mod:`mechanopore.studies.rows`) of one sweep folder, with the sweep's
+    tasks and provenance."""
 
     def __init__(self, out: Path, sweep: Sweep, threads: int) -> None:
-        self.out = out
         self.sweep = sweep
         self.threads = threads
-        self.rows_dir = out / "rows"
         self.runs = {r.run_id: r for r in sweep.runs}
         self.hashes = {p.index: _config_hash(p.config) for p in sweep.points}
-        self.rows: dict[str, dict[str, Any]] = {}
-        self.foreign = 0
-        for row in read_rows(out):
-            run_id = row.get("run_id")
-            if run_id in self.runs:
-                self.rows[run_id] = row
-            else:
-                self.foreign += 1
-        self.version = trajectory_version()
-        stale = [
-            rid
-            for rid, row in self.rows.items()
-            if row.get("status") == "complete"
-            and row.get("config_hash") != self.hashes[self.runs[rid].point.index]
+        specs = [
+            RowSpec(r.run_id, r.point.index, r.point.values, r.seed, self.hashes[r.point.index])
+            for r in sweep.runs
         ]
-        if stale:
-            listed = ", ".join(stale[:5]) + (" ..." if len(stale) > 5 else "")
-            raise SweepError(
-                f"{out} holds finished runs of a different configuration ({len(stale)}: "
-                f"{listed}): the base config or the code defaults changed since they ran. "
-                "Use a new output folder, or delete those runs' folders and rows/ files."
-            )
-        # rows written before they carried the version hold version 1 (io.provenance)
-        other = sorted(
-            {
-                row.get("trajectory_version", UNSTAMPED_VERSION)
-                for row in self.rows.values()
-                if row.get("status") == "complete"
-            }
-            - {self.version}
-        )
-        if other:
-            raise SweepError(
-                f"{out} holds finished runs of engine trajectory version(s) {other}; this "
-                f"engine's is {self.version}, and mixing them in one table would mix two "
-                "engines. Use a new output folder (add --reuse to copy what still matches)."
-            )
-
-    def is_complete(self, run: SweepRun) -> bool:
-        row = self.rows.get(run.run_id)
-        return row is not None and row.get("status") == "complete"
+        try:
+            super().__init__(out, specs, sweep.parameters, sweep.config.outputs)
+        except StoreError as exc:
+            raise SweepError(str(exc)) from None
 
     def task(self, run: SweepRun) -> RunTask:
         cfg = run.point.config
@@ -677,65 +622,6 @@ class _Store:
             threads=self.threads,
             flow_cache=str(self.out / "flow_cache") if sc.flow_cache else None,
         )
-
-    def record(self, run: SweepRun, outcome: Mapping[str, Any]) -> dict[str, Any]:
-        row = {
-            "point": run.point.index,
-            "run_id": run.run_id,
-            "params": run.point.values,
-            "seed": run.seed,
-            "status": outcome.get("status", "failed"),
-            "error": outcome.get("error") or "",
-            "wall_time_s": outcome.get("wall_time_s"),
-            "host": outcome.get("host") or "",
-            "finished_at": outcome.get("finished_at") or "",
-            "config_hash": self.hashes[run.point.index],
-            "trajectory_version": self.version,
-            "metrics": self._metric_keys(outcome.get("metrics") or {}),
-        }
-        write_json(self.rows_dir / f"{run.run_id}.json", row)
-        self.rows[run.run_id] = row
-        self.write_csv()
-        return row
-
-    def _metric_keys(self, metrics: Mapping[str, Any]) -> dict[str, Any]:
-        """Metric names that clash with a bookkeeping or parameter column get ``metric_``."""
-        taken = set(META_COLUMNS) | set(self.sweep.parameters)
-        return {(f"metric_{k}" if k in taken else k): v for k, v in metrics.items()}
-
-    def metric_names(self) -> list[str]:
-        if self.sweep.config.outputs:
-            return list(self.sweep.config.outputs)
-        names: list[str] = []
-        for run_id in self.runs:
-            for key in (self.rows.get(run_id) or {}).get("metrics", {}):
-                if key not in names:
-                    names.append(key)
-        return names
-
-    def table(self) -> pd.DataFrame:
-        params = self.sweep.parameters
-        metrics = self.metric_names()
-        records = []
-        for run_id in self.runs:  # sweep order
-            row = self.rows.get(run_id)
-            if row is None:
-                continue
-            rec: dict[str, Any] = {"point": row["point"], "run_id": run_id}
-            for p in params:
-                rec[p] = _row_csv_value(row["params"].get(p))
-            for key in META_COLUMNS[2:]:
-                rec[key] = row.get(key)
-            for m in metrics:
-                rec[m] = row.get("metrics", {}).get(m)
-            records.append(rec)
-        columns = ["point", "run_id", *params, *META_COLUMNS[2:], *metrics]
-        return pd.DataFrame.from_records(records, columns=columns)
-
-    def write_csv(self) -> Path:
-        path = self.out / "results.csv"
-        atomic_write_text(path, self.table().to_csv(index=False))
-        return path
 
     def write_provenance(self) -> None:
         import mechanopore
@@ -764,7 +650,8 @@ class SweepResult:
         out_dir: the sweep folder.
         results_csv: ``out_dir/results.csv``.
         table: the rows of this sweep (as in ``results.csv``).
-        total: runs in the sweep; complete / failed / interrupted: rows with that status;
+        total: runs in the sweep; complete / failed / interrupted / incomplete: rows with
+        that status (incomplete: the runner ran to its step limit without reaching its goal);
         skipped: runs already complete before this call (not rerun);
         not_run: runs with no row (not started because the sweep was stopped);
         interrupted: the sweep was stopped by Ctrl-C;
@@ -789,6 +676,7 @@ class SweepResult:
     warnings: list[str] = field(default_factory=list)
     reused: list[str] = field(default_factory=list)
     outputs: list[str] | None = None
+    incomplete: int = 0
 
     @property
     def ok(self) -> bool:
@@ -805,68 +693,6 @@ class SweepResult:
         from mechanopore.report.sweep import aggregate
 
         return aggregate(self.table, params=self.parameters, confidence=confidence)
-
-
-# --------------------------------------------------------------------------------- progress
-
-
-class _Display:
-    """One rich progress line: done / running / failed / ETA (quiet when disabled)."""
-
-    def __init__(self, enabled: bool, total: int, done: int, title: str) -> None:
-        self.enabled = enabled
-        self.progress = None
-        self.task_id = None
-        self.total, self.done0, self.title = total, done, title
-        self.failed = 0
-        self.running = 0
-
-    def __enter__(self) -> _Display:
-        if self.enabled:
-            from rich.progress import (
-                BarColumn,
-                MofNCompleteColumn,
-                Progress,
-                TextColumn,
-                TimeElapsedColumn,
-                TimeRemainingColumn,
-            )
-
-            self.progress = Progress(
-                TextColumn("[bold]{task.description}"),
-                BarColumn(),
-                MofNCompleteColumn(),
-                TextColumn("running {task.fields[running]}"),
-                TextColumn("[red]failed {task.fields[failed]}"),
-                TimeElapsedColumn(),
-                TextColumn("ETA"),
-                TimeRemainingColumn(),
-            )
-            self.progress.__enter__()
-            self.task_id = self.progress.add_task(
-                self.title, total=self.total, completed=self.done0, running=0, failed=0
-            )
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        if self.progress is not None:
-            self.progress.__exit__(None, None, None)
-
-    def log(self, message: str) -> None:
-        if self.progress is not None:
-            self.progress.console.print(message, markup=False, highlight=False)
-
-    def finished(self, status: str) -> None:
-        if status == "failed":
-            self.failed += 1
-        if self.progress is not None:
-            self.progress.update(self.task_id, advance=1, failed=self.failed)
-
-    def set_running(self, n: int) -> None:
-        if n != self.running:
-            self.running = n
-            if self.progress is not None:
-                self.progress.update(self.task_id, running=n)
 
 
 # ------------------------------------------------------------------------------------ sweep
@@ -928,12 +754,12 @@ def run_sweep(
     store = _Store(out, sweep, threads_per_run)
     store.write_provenance()
     runs = sweep.runs
-    skipped = sum(store.is_complete(r) for r in runs)
+    skipped = sum(store.is_complete(r.run_id) for r in runs)
     # submitted seed-major: every point gets its first seed before any point gets a second, so
     # a sweep stopped part-way still spans the whole parameter range (the table keeps sweep order)
     seed_rank = {s: k for k, s in enumerate(sweep.seeds)}
     todo = sorted(
-        (r for r in runs if not store.is_complete(r)),
+        (r for r in runs if not store.is_complete(r.run_id)),
         key=lambda r: (seed_rank[r.seed], r.point.index),
     )
     reused: dict[str, Path] = {}
@@ -963,12 +789,15 @@ def run_sweep(
         )
         description = executor.describe()
         by_id = {r.run_id: r for r in todo}
-        display = _Display(progress, len(runs), skipped, f"sweep ({description})")
+        before = {r.run_id: "complete" for r in runs if store.is_complete(r.run_id)}
+        display = RunsProgress(
+            progress, f"sweep ({description})", out / "runs", [r.run_id for r in runs], before
+        )
 
         def on_result(task: RunTask, outcome: dict[str, Any]) -> None:
             run = by_id[task.run_id]
-            row = store.record(run, outcome)
-            display.finished(row["status"])
+            row = store.record(run.run_id, outcome)
+            display.finished(run.run_id, row["status"])
             if row["status"] != "complete":
                 display.log(f"{row['status']}: {run.run_id}: {row['error']}")
 
@@ -999,8 +828,9 @@ def run_sweep(
     complete = sum(s == "complete" for s in statuses)
     failed = sum(s == "failed" for s in statuses)
     interrupted_runs = sum(s == "interrupted" for s in statuses)
+    incomplete = sum(s == "incomplete" for s in statuses)
     if sweep.config.outputs and complete:
-        done_rows = [store.rows[r.run_id] for r in runs if store.is_complete(r)]
+        done_rows = [store.rows[r.run_id] for r in runs if store.is_complete(r.run_id)]
         missing = [
             m for m in sweep.config.outputs if not any(m in row["metrics"] for row in done_rows)
         ]
@@ -1017,6 +847,7 @@ def run_sweep(
         complete=complete,
         failed=failed,
         interrupted_runs=interrupted_runs,
+        incomplete=incomplete,
         skipped=skipped,
         not_run=len(runs) - len(table),
         interrupted=interrupt.stop.is_set(),

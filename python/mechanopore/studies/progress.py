@@ -1,0 +1,93 @@
+"""The one progress display of a folder of runs (a sweep or the paper study).
+
+One line: runs done of the total, how many are running and how many failed, a bar of the
+work done, the elapsed time and an ETA. The bar counts each finished run as one and each
+running run by the fraction its runner last wrote to ``<run folder>/progress.json`` (the
+transit protocol writes it; a runner that does not counts 0 until it returns), so the ETA
+moves while long runs are under way.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from mechanopore.io.progress import ProgressBar
+
+__all__ = ["RunsProgress"]
+
+
+class RunsProgress(ProgressBar):
+    """``with RunsProgress(enabled, "sweep", out / "runs", run_ids, done) as bar:`` then
+    ``bar.finished(run_id, status)``, ``bar.set_running(n)``, ``bar.log(message)`` and
+    ``bar.refresh()`` (at most twice a second unless ``force``). ``done`` maps the runs that
+    were finished before this call to their status."""
+
+    def __init__(
+        self,
+        enabled: bool,
+        title: str,
+        runs_dir: Path,
+        run_ids: Sequence[str],
+        done: Mapping[str, str] | None = None,
+    ) -> None:
+        self.runs_dir = Path(runs_dir)
+        self.run_ids = list(run_ids)
+        self.status: dict[str, str] = dict(done or {})
+        self.running = 0
+        self._last = 0.0
+        super().__init__(
+            enabled,
+            float(len(self.run_ids)),
+            f"[bold]{title}[/] " + "{task.fields[info]}",
+            "{task.percentage:>5.1f} %",
+            completed=float(len(self.status)),
+            info=self._info(),
+        )
+
+    def __exit__(self, *exc: Any) -> bool:
+        self.refresh(force=True)
+        return super().__exit__(*exc)
+
+    def _info(self) -> str:
+        done = sum(1 for s in self.status.values() if s == "complete")
+        failed = sum(1 for s in self.status.values() if s == "failed")
+        return f"{done}/{len(self.run_ids)} done, running {self.running}, failed {failed}"
+
+    def log(self, message: str) -> None:
+        """One line above the bar (plain text: no markup)."""
+        if self.enabled:
+            self.p.console.print(message, markup=False, highlight=False)
+
+    def finished(self, run_id: str, status: str) -> None:
+        self.status[run_id] = status
+        self.refresh(force=True)
+
+    def set_running(self, n: int) -> None:
+        if n != self.running:
+            self.running = n
+            self.refresh(force=True)
+        else:
+            self.refresh()
+
+    def refresh(self, force: bool = False) -> None:
+        if not self.enabled:
+            return
+        now = time.monotonic()
+        if not force and now - self._last < 0.5:
+            return
+        self._last = now
+        total = 0.0
+        for run_id in self.run_ids:
+            if run_id in self.status:
+                total += 1.0
+                continue
+            try:
+                text = (self.runs_dir / run_id / "progress.json").read_text()
+                total += min(1.0, max(0.0, float(json.loads(text)["fraction"])))
+            except (OSError, ValueError, KeyError, TypeError):
+                pass
+        self.update(total, info=self._info())
