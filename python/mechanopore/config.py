@@ -393,6 +393,34 @@ class ChannelConfig(_Section):
                 )
         return self
 
+    def to_geometry(self) -> geometry.Channel:
+        """The box and its wall polylines (:class:`mechanopore.geometry.Channel`), built from
+        ``kind``: what the geometry functions take (they never read a configuration)."""
+        length, height = float(self.length), float(self.height)
+        if self.kind == "straight":
+            walls, inlet_end = geometry.straight_channel(length, height), length
+        elif self.kind == "constriction":
+            walls = geometry.constriction_channel(
+                length,
+                height,
+                self.inlet_length,
+                self.converging_length,
+                self.constriction_length,
+                self.diverging_length,
+                self.outlet_length,
+                self.constriction_width,
+            )
+            inlet_end = float(self.inlet_length)
+        elif self.kind == "polylines":
+            walls = [
+                geometry.Polyline(np.asarray(w.points, dtype=np.float64), w.fluid_side, w.closed)
+                for w in self.walls
+            ]
+            inlet_end = None
+        else:  # periodic: no walls
+            walls, inlet_end = [], None
+        return geometry.Channel(length, height, tuple(walls), inlet_end)
+
 
 class IntegratorConfig(_Section):
     """``[integrator]``: modified velocity-Verlet (Groot & Warren 1997; physics.md §3).
@@ -628,11 +656,11 @@ class RunConfig(_Section):
                 f"channel.height: {ch.height:g} is below 3 cutoffs ({3.0 * cut:g}), the "
                 "shortest periodic box the neighbour grid allows"
             )
-        n = self.system.density * geometry.fluid_area(ch)
+        n = self.system.density * geometry.fluid_area(ch.to_geometry())
         if n < 1.0:
             raise ValueError(
                 f"system.density: {self.system.density:g} per rc^2 gives no particle in the "
-                f"fluid area ({geometry.fluid_area(ch):g} rc^2; N = {n:.3g})"
+                f"fluid area ({geometry.fluid_area(ch.to_geometry()):g} rc^2; N = {n:.3g})"
             )
         need = n * BYTES_PER_PARTICLE
         have = _physical_memory()
@@ -656,13 +684,13 @@ class RunConfig(_Section):
     def _capsule_fits(self) -> RunConfig:
         if not self.capsule.enabled:
             return self
-        problem = geometry.check_fits(self.channel, self.capsule.diameter)
+        problem = geometry.check_fits(self.channel.to_geometry(), self.capsule.diameter)
         if problem:
             raise ValueError(f"capsule.diameter: {problem}")
         for c in self.capsule.centres:
             inside = geometry.in_fluid(
                 np.array([c], dtype=float),
-                geometry.wall_polylines(self.channel),
+                self.channel.to_geometry().walls,
                 self.channel.length,
             )
             if (
@@ -777,13 +805,13 @@ class RunConfig(_Section):
         return parse_config(data)
 
     def _wall_velocities(self) -> list[list[float]]:
-        """The velocity of each wall polyline, in ``geometry.wall_polylines`` order."""
+        """The velocity of each wall polyline, in ``ChannelConfig.to_geometry()`` order."""
         ch = self.channel
         if ch.kind == "straight":
             return [[ch.wall_speeds[0], 0.0], [ch.wall_speeds[1], 0.0]]
         if ch.kind == "polylines":
             return [list(w.velocity) for w in ch.walls]
-        return [[0.0, 0.0] for _ in geometry.wall_polylines(ch)]
+        return [[0.0, 0.0] for _ in ch.to_geometry().walls]
 
     def engine_model(self, seed: int) -> dict[str, Any]:
         """The plain dict the Rust engine deserialises (it rejects unknown keys).
@@ -839,7 +867,7 @@ class RunConfig(_Section):
             },
             "polylines": [
                 dict(pl.to_dict(), velocity=[float(v[0]), float(v[1])])
-                for pl, v in zip(geometry.wall_polylines(ch), self._wall_velocities(), strict=True)
+                for pl, v in zip(ch.to_geometry().walls, self._wall_velocities(), strict=True)
             ],
             "sort_every": int(self.run.sort_every),
             "skin": float(self.run.skin),

@@ -36,14 +36,12 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
-if TYPE_CHECKING:  # pragma: no cover - typing only; config imports this module
-    from mechanopore.config import ChannelConfig
-
 __all__ = [
+    "Channel",
     "Polyline",
     "check_fits",
     "constriction_channel",
@@ -56,7 +54,6 @@ __all__ = [
     "paper_eq14_foot",
     "straight_channel",
     "validate_polylines",
-    "wall_polylines",
 ]
 
 #: Grid spacing (rc) of the quadrature used by :func:`fluid_area` for ``kind = "polylines"``.
@@ -141,6 +138,58 @@ class Polyline:
         )
 
 
+@dataclass(frozen=True, eq=False)
+class Channel:
+    """The box ``[0, length] x [0, height]`` and its walls, in plain numbers: everything the
+    functions of this module need (a configuration's ``ChannelConfig.to_geometry()`` makes one;
+    nothing here reads a configuration).
+
+    Attributes:
+        length, height: the box; periodic in x, and in y too when there are no walls.
+        walls: the wall polylines (the engine's order).
+        inlet_end: where the inlet ends in x, for :func:`check_fits` (None: the fit is judged on
+            the line x = 0 alone).
+    """
+
+    length: float
+    height: float
+    walls: tuple[Polyline, ...] = ()
+    inlet_end: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "length", float(self.length))
+        object.__setattr__(self, "height", float(self.height))
+        object.__setattr__(self, "walls", tuple(self.walls))
+
+    def bottom_and_top(self) -> tuple[Polyline, Polyline] | None:
+        """The bottom and top walls when exactly two open walls bound the channel as the
+        builders make them (the bottom from x = 0 to x = length with the fluid above, the top
+        back from x = length to x = 0 with the fluid below), else None."""
+        if len(self.walls) != 2:
+            return None
+        bottom, top = self.walls
+        ends_ok = (
+            bottom.points[0, 0] == 0.0
+            and bottom.points[-1, 0] == self.length
+            and top.points[0, 0] == self.length
+            and top.points[-1, 0] == 0.0
+        )
+        open_left = all(not w.closed and w.fluid_side == "left" for w in self.walls)
+        return (bottom, top) if ends_ok and open_left else None
+
+
+def _channel(channel: Any) -> Channel:
+    """``channel`` itself, refused with a clear message when it is not a :class:`Channel` (a
+    configuration's ``[channel]`` section has a length, a height and walls too, but its walls
+    are only the ``kind = "polylines"`` ones: build it with ``ChannelConfig.to_geometry()``)."""
+    if not isinstance(channel, Channel):
+        raise TypeError(
+            f"expected a geometry.Channel, got {type(channel).__name__} (for a configuration's "
+            "channel, pass ChannelConfig.to_geometry())"
+        )
+    return channel
+
+
 def _dedupe(points: Sequence[Sequence[float]]) -> np.ndarray:
     """Drop consecutive duplicate vertices (zero-length regions collapse)."""
     pts = np.asarray(points, dtype=np.float64)
@@ -198,36 +247,6 @@ def constriction_channel(
     top_pts = bottom_pts[::-1].copy()
     top_pts[:, 1] = height - top_pts[:, 1]
     return [Polyline(bottom_pts, "left", False), Polyline(top_pts, "left", False)]
-
-
-def wall_polylines(channel_cfg: ChannelConfig) -> list[Polyline]:
-    """The wall polylines of a channel config (``[channel]`` section), dispatching on ``kind``.
-
-    ``"straight"`` → :func:`straight_channel`; ``"constriction"`` → :func:`constriction_channel`;
-    ``"polylines"`` → the configured ``walls``; ``"periodic"`` → ``[]`` (no walls).
-    """
-    kind = channel_cfg.kind
-    if kind == "straight":
-        return straight_channel(channel_cfg.length, channel_cfg.height)
-    if kind == "constriction":
-        return constriction_channel(
-            channel_cfg.length,
-            channel_cfg.height,
-            channel_cfg.inlet_length,
-            channel_cfg.converging_length,
-            channel_cfg.constriction_length,
-            channel_cfg.diverging_length,
-            channel_cfg.outlet_length,
-            channel_cfg.constriction_width,
-        )
-    if kind == "polylines":
-        return [
-            Polyline(np.asarray(w.points, dtype=np.float64), w.fluid_side, w.closed)
-            for w in channel_cfg.walls
-        ]
-    if kind == "periodic":
-        return []
-    raise ValueError(f"unknown channel kind {kind!r}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -416,24 +435,24 @@ def _shoelace(points: np.ndarray) -> float:
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
 
 
-def fluid_area(channel_cfg: ChannelConfig) -> float:
+def fluid_area(channel: Channel) -> float:
     """Area of the fluid region (rc²).
 
-    * ``"straight"`` and ``"constriction"``: exact, shoelace formula of the polygon bounded by the
+    * no walls (a periodic box): ``length * height``;
+    * two walls bounding the channel (:meth:`Channel.bottom_and_top`: the straight and
+      constriction builders' channels): exact, shoelace formula of the polygon bounded by the
       bottom wall (running +x) followed by the top wall (running -x). Paper values: 300 × 40
-      straight → 12000; constriction ``12000 - 90 (40 - W)`` → 9120, 9480, 9840 for W = 8, 12, 16.
-    * ``"periodic"``: ``length * height``.
-    * ``"polylines"``: quadrature on a grid of bin centres with spacing
+      straight → 12000; constriction ``12000 - 90 (40 - W)`` → 9120, 9480, 9840 for W = 8, 12, 16;
+    * any other walls: quadrature on a grid of bin centres with spacing
       :data:`POLYLINE_AREA_SPACING` (0.05) over the box, using :func:`in_fluid` with
       ``period_x = length`` (deterministic; error of order spacing × wall length).
     """
-    kind = channel_cfg.kind
-    length, height = float(channel_cfg.length), float(channel_cfg.height)
-    if kind == "periodic":
+    length, height = _channel(channel).length, channel.height
+    if not channel.walls:
         return length * height
-    walls = wall_polylines(channel_cfg)
-    if kind in ("straight", "constriction"):
-        bottom, top = walls
+    pair = channel.bottom_and_top()
+    if pair is not None:
+        bottom, top = pair
         return abs(_shoelace(np.concatenate([bottom.points, top.points])))
     h = POLYLINE_AREA_SPACING
     nx = max(1, round(length / h))
@@ -443,27 +462,26 @@ def fluid_area(channel_cfg: ChannelConfig) -> float:
     count = 0
     for y in (np.arange(ny) + 0.5) * dy:
         row = np.column_stack([xs, np.full(nx, y)])
-        count += int(np.count_nonzero(in_fluid(row, walls, period_x=length)))
+        count += int(np.count_nonzero(in_fluid(row, channel.walls, period_x=length)))
     return count * dx * dy
 
 
-def fill_fluid(channel_cfg: ChannelConfig, density: float, rng: np.random.Generator) -> np.ndarray:
+def fill_fluid(channel: Channel, density: float, rng: np.random.Generator) -> np.ndarray:
     """Uniform random fluid positions in the channel.
 
-    ``N = round(density * fluid_area(channel_cfg))`` (half rounds up) points, uniform in the fluid
+    ``N = round(density * fluid_area(channel))`` (half rounds up) points, uniform in the fluid
     region by vectorised rejection sampling from the box ``[0, L) x [0, H)``; every kept point is at
     least :data:`FILL_MARGIN` (1e-9) on the fluid side of every wall. T-22: W = 12 → 28440.
 
     Returns:
         positions, shape ``(N, 2)``, float64.
     """
-    length, height = float(channel_cfg.length), float(channel_cfg.height)
-    area = fluid_area(channel_cfg)
+    length, height = _channel(channel).length, channel.height
+    area = fluid_area(channel)
     n_target = math.floor(float(density) * area + 0.5)
     box = np.array([length, height])
-    if channel_cfg.kind == "periodic":
+    if not channel.walls:
         return rng.random((n_target, 2)) * box
-    walls = wall_polylines(channel_cfg)
     acceptance = max(area / (length * height), 1e-3)
     kept: list[np.ndarray] = []
     n_kept = 0
@@ -471,7 +489,7 @@ def fill_fluid(channel_cfg: ChannelConfig, density: float, rng: np.random.Genera
         need = n_target - n_kept
         batch = int(need / acceptance * 1.1) + 64
         cand = rng.random((batch, 2)) * box
-        ok = _min_signed_distance(cand, walls, length) >= FILL_MARGIN
+        ok = _min_signed_distance(cand, channel.walls, length) >= FILL_MARGIN
         cand = cand[ok]
         kept.append(cand)
         n_kept += cand.shape[0]
@@ -651,13 +669,15 @@ def _wall_y_at(points: np.ndarray, xs: np.ndarray, lower: bool) -> np.ndarray:
     return out
 
 
-def check_fits(channel_cfg: ChannelConfig, diameter: float) -> str | None:
+def check_fits(channel: Channel, diameter: float) -> str | None:
     """Whether a disc (a capsule) of ``diameter`` fits in the channel's inlet.
 
-    * ``"constriction"``: the narrowest gap between the walls over ``x in [0, inlet_length]``;
-    * ``"straight"``: the gap over the whole channel (``height``);
-    * ``"periodic"``: the disc must be smaller than both box edges (no overlap with its image);
-    * ``"polylines"``: the largest clearance (distance to the nearest wall) of a point on the line
+    * no walls (a periodic box): the disc must be smaller than both box edges (no overlap with
+      its image);
+    * two walls bounding the channel (:meth:`Channel.bottom_and_top`) and an ``inlet_end``: the
+      narrowest gap between the walls over ``x in [0, inlet_end]`` (the straight channel's
+      inlet is the whole channel);
+    * otherwise: the largest clearance (distance to the nearest wall) of a point on the line
       ``x = 0``, sampled every 0.01, must be at least ``diameter / 2``.
 
     The test is geometric (strict: ``diameter < gap``); it ignores the walls' interaction range.
@@ -668,9 +688,8 @@ def check_fits(channel_cfg: ChannelConfig, diameter: float) -> str | None:
     diameter = float(diameter)
     if not (math.isfinite(diameter) and diameter > 0.0):
         return f"diameter must be a positive number, got {diameter!r}"
-    kind = channel_cfg.kind
-    length, height = float(channel_cfg.length), float(channel_cfg.height)
-    if kind == "periodic":
+    length, height = _channel(channel).length, channel.height
+    if not channel.walls:
         edge = min(length, height)
         if diameter >= edge:
             return (
@@ -678,17 +697,17 @@ def check_fits(channel_cfg: ChannelConfig, diameter: float) -> str | None:
                 f"{length:g} x {height:g} (it would overlap its periodic image)"
             )
         return None
-    walls = wall_polylines(channel_cfg)
-    if kind in ("straight", "constriction"):
-        x_end = length if kind == "straight" else float(channel_cfg.inlet_length)
-        bottom, top = walls
+    pair = channel.bottom_and_top()
+    if pair is not None and channel.inlet_end is not None:
+        x_end = float(channel.inlet_end)
+        bottom, top = pair
         xs = np.concatenate([[0.0, x_end], bottom.points[:, 0], top.points[:, 0]])
         xs = np.unique(xs[(xs >= 0.0) & (xs <= x_end)])
         gap = float(
             np.min(_wall_y_at(top.points, xs, lower=False) - _wall_y_at(bottom.points, xs, True))
         )
         if diameter >= gap:
-            region = "the channel" if kind == "straight" else "the inlet"
+            region = "the channel" if x_end >= length else "the inlet"
             return (
                 f"a disc of diameter {diameter:g} does not fit: the narrowest gap between the "
                 f"walls over {region} (x in [0, {x_end:g}]) is {gap:g}"
@@ -696,7 +715,7 @@ def check_fits(channel_cfg: ChannelConfig, diameter: float) -> str | None:
         return None
     ys = np.linspace(0.0, height, max(2, round(height / 0.01) + 1))
     line = np.column_stack([np.zeros_like(ys), ys])
-    best = float(np.max(_min_signed_distance(line, walls, length)))
+    best = float(np.max(_min_signed_distance(line, channel.walls, length)))
     if diameter >= 2.0 * best:
         return (
             f"a disc of diameter {diameter:g} does not fit at the inlet: the largest clearance "

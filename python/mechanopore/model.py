@@ -105,7 +105,7 @@ def local_density(cfg: RunConfig, state: dict[str, np.ndarray], centre: np.ndarr
     count = int(np.count_nonzero(np.abs(dx) < half))
     gx, gy = np.meshgrid(np.arange(-half + 0.125, half, 0.25), np.arange(0.125, ly, 0.25))
     pts = np.stack([np.mod(centre[0] + gx.ravel(), lx), gy.ravel()], axis=1)
-    ok = geometry.in_fluid(pts, geometry.wall_polylines(cfg.channel), lx)
+    ok = geometry.in_fluid(pts, cfg.channel.to_geometry().walls, lx)
     area = 2.0 * half * ly * np.count_nonzero(ok) / len(pts)
     return count / area if area > 0 else cfg.system.density
 

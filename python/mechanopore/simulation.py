@@ -55,7 +55,7 @@ def initial_state(cfg: RunConfig, seed: int) -> dict[str, np.ndarray]:
     """Fluid filled uniformly at ``system.density`` with thermal velocities and spins, plus the
     linear profile between the walls when ``flow.initial_profile = "walls"``."""
     rng = np.random.default_rng([seed, 0x5E7])
-    pos = geometry.fill_fluid(cfg.channel, cfg.system.density, rng)
+    pos = geometry.fill_fluid(cfg.channel.to_geometry(), cfg.system.density, rng)
     n = len(pos)
     sv = np.sqrt(cfg.system.kbt / cfg.system.mass)
     vel = rng.normal(0.0, sv, size=(n, 2))
@@ -133,7 +133,7 @@ class Simulation:
         self.cfg = config.with_overrides(seed=seed, threads=threads)
         self.seed = int(seed)
         self.warnings += model_builder.model_warnings(self.cfg)
-        self.area = geometry.fluid_area(self.cfg.channel)
+        self.area = geometry.fluid_area(self.cfg.channel.to_geometry())
         self.kinds = model_builder.kinds(self.cfg)
         # the engine model: the fluid's until capsules are inserted after the soft start
         self.model = self.cfg.engine_model(self.seed)

@@ -8,6 +8,7 @@ import pytest
 from mechanopore.config import ChannelConfig
 from mechanopore.geometry import (
     FILL_MARGIN,
+    Channel,
     Polyline,
     check_fits,
     constriction_channel,
@@ -20,7 +21,6 @@ from mechanopore.geometry import (
     paper_eq14_foot,
     straight_channel,
     validate_polylines,
-    wall_polylines,
 )
 
 
@@ -183,7 +183,7 @@ W12_CASES = [
 
 @pytest.mark.parametrize("point,sign_bottom,sign_top,vertex", W12_CASES)
 def test_w12_channel_signed_distance(point, sign_bottom, sign_top, vertex):
-    bottom, top = wall_polylines(constriction(12.0))
+    bottom, top = constriction(12.0).to_geometry().walls
     p = np.array([point])
     f_b, _, s_b = nearest_point_on_polyline(p, bottom, period_x=300.0)
     f_t, _, s_t = nearest_point_on_polyline(p, top, period_x=300.0)
@@ -196,7 +196,7 @@ def test_w12_channel_signed_distance(point, sign_bottom, sign_top, vertex):
 
 
 def test_w12_distances_at_a_few_points():
-    bottom, _ = wall_polylines(constriction(12.0))
+    bottom, _ = constriction(12.0).to_geometry().walls
     p = np.array([[150.0, 14.5], [35.0, 0.5], [139.9, 15.0], [105.0, 7.0]])
     _, _, s = nearest_point_on_polyline(p, bottom, period_x=300.0)
     slope_normal = np.array([-14.0, 70.0]) / np.hypot(14.0, 70.0)
@@ -208,7 +208,7 @@ def test_w12_distances_at_a_few_points():
 
 
 def test_on_the_wall_is_fluid_and_zero_distance():
-    bottom, top = wall_polylines(constriction(12.0))
+    bottom, top = constriction(12.0).to_geometry().walls
     p = np.array([[140.0, 14.0], [70.0, 0.0], [105.0, 7.0], [150.0, 26.0]])
     _, d, _ = nearest_point_on_polyline(p, bottom, period_x=300.0)
     assert np.all(np.abs(d[:3]) < 1e-12)
@@ -225,7 +225,7 @@ def test_periodic_images_in_x():
     np.testing.assert_allclose(s, [0.5, 0.5])
     np.testing.assert_allclose(foot, [[-0.3, 0.0], [300.4, 0.0]], atol=1e-12)
     # the constriction walls join continuously across x = 0 = 300
-    cb, _ = wall_polylines(constriction(12.0))
+    cb, _ = constriction(12.0).to_geometry().walls
     q = np.array([[0.0, 0.2], [300.0, 0.2], [-0.1, 39.9]])
     _, _, sq = nearest_point_on_polyline(q, cb, period_x=300.0)
     np.testing.assert_allclose(sq, [0.2, 0.2, 39.9], atol=1e-12)
@@ -288,7 +288,7 @@ def test_polyline_is_read_only_and_serialises():
     ],
 )
 def test_fluid_area_exact(cfg, area):
-    assert fluid_area(cfg) == pytest.approx(area, rel=1e-9)
+    assert fluid_area(cfg.to_geometry()) == pytest.approx(area, rel=1e-9)
 
 
 def test_fluid_area_polylines_grid_estimate():
@@ -297,7 +297,7 @@ def test_fluid_area_polylines_grid_estimate():
         {"points": [[20.0, 10.0], [0.0, 10.0]], "fluid_side": "left"},
     ]
     plain = ChannelConfig(kind="polylines", length=20.0, height=10.0, walls=walls)
-    assert fluid_area(plain) == pytest.approx(200.0, rel=1e-9)
+    assert fluid_area(plain.to_geometry()) == pytest.approx(200.0, rel=1e-9)
     post = {
         "points": [[5.0, 3.0], [7.0, 3.0], [7.0, 5.0], [5.0, 5.0]],
         "fluid_side": "right",
@@ -305,7 +305,7 @@ def test_fluid_area_polylines_grid_estimate():
     }
     with_post = ChannelConfig(kind="polylines", length=20.0, height=10.0, walls=[*walls, post])
     # grid of spacing 0.05: the error is at most about spacing x perimeter = 0.4
-    assert fluid_area(with_post) == pytest.approx(196.0, abs=0.4)
+    assert fluid_area(with_post.to_geometry()) == pytest.approx(196.0, abs=0.4)
 
 
 # --------------------------------------------------------------------------------------------
@@ -315,9 +315,9 @@ def test_fluid_area_polylines_grid_estimate():
 
 def test_fill_fluid_w12_count_and_placement():
     cfg = constriction(12.0)
-    pos = fill_fluid(cfg, 3.0, np.random.default_rng(1))
+    pos = fill_fluid(cfg.to_geometry(), 3.0, np.random.default_rng(1))
     assert pos.shape == (28440, 2)
-    walls = wall_polylines(cfg)
+    walls = cfg.to_geometry().walls
     assert np.all(in_fluid(pos, walls, 300.0))
     for wall in walls:
         _, _, s = nearest_point_on_polyline(pos, wall, period_x=300.0)
@@ -327,7 +327,7 @@ def test_fill_fluid_w12_count_and_placement():
     throat = np.count_nonzero((pos[:, 0] >= 140) & (pos[:, 0] < 160))
     expected = 28440 * 240 / 9480
     assert abs(throat - expected) < 5 * np.sqrt(expected)
-    again = fill_fluid(cfg, 3.0, np.random.default_rng(1))
+    again = fill_fluid(cfg.to_geometry(), 3.0, np.random.default_rng(1))
     np.testing.assert_array_equal(pos, again)
 
 
@@ -341,9 +341,9 @@ def test_fill_fluid_w12_count_and_placement():
     ],
 )
 def test_fill_fluid_counts(cfg, n):
-    pos = fill_fluid(cfg, 3.0, np.random.default_rng(0))
+    pos = fill_fluid(cfg.to_geometry(), 3.0, np.random.default_rng(0))
     assert pos.shape == (n, 2)
-    assert np.all(in_fluid(pos, wall_polylines(cfg), cfg.length))
+    assert np.all(in_fluid(pos, cfg.to_geometry().walls, cfg.length))
 
 
 # --------------------------------------------------------------------------------------------
@@ -364,7 +364,7 @@ def test_validate_polylines_catches_figure_eight(closed):
 
 def test_validate_polylines_accepts_the_channels():
     for cfg in (ChannelConfig(), constriction(8.0), constriction(12.0), constriction(16.0)):
-        validate_polylines(wall_polylines(cfg), cfg.length, cfg.height)
+        validate_polylines(cfg.to_geometry().walls, cfg.length, cfg.height)
     square = Polyline(np.array([[5.0, 3.0], [7.0, 3.0], [7.0, 5.0], [5.0, 5.0]]), "right", True)
     validate_polylines([*straight_channel(20.0, 10.0), square], 20.0, 10.0)
 
@@ -395,9 +395,9 @@ def test_validate_polylines_other_problems():
 
 
 def test_check_fits():
-    assert check_fits(ChannelConfig(), 24.0) is None
-    assert check_fits(constriction(12.0), 24.0) is None
-    msg = check_fits(ChannelConfig(height=30.0), 32.0)
+    assert check_fits(ChannelConfig().to_geometry(), 24.0) is None
+    assert check_fits(constriction(12.0).to_geometry(), 24.0) is None
+    msg = check_fits(ChannelConfig(height=30.0).to_geometry(), 32.0)
     assert msg is not None and "32" in msg and "30" in msg
     narrow_inlet = ChannelConfig(
         kind="constriction",
@@ -408,10 +408,16 @@ def test_check_fits():
         outlet_length=70.0,
         constriction_width=12.0,
     )
-    assert check_fits(narrow_inlet, 24.0) is None  # the gap at x = 0 is still 40
-    assert check_fits(constriction(12.0), 40.0) is not None
-    assert check_fits(ChannelConfig(kind="periodic", length=20.0, height=20.0), 24.0) is not None
-    assert check_fits(ChannelConfig(kind="periodic", length=40.0, height=40.0), 24.0) is None
+    assert check_fits(narrow_inlet.to_geometry(), 24.0) is None  # the gap at x = 0 is still 40
+    assert check_fits(constriction(12.0).to_geometry(), 40.0) is not None
+    assert (
+        check_fits(ChannelConfig(kind="periodic", length=20.0, height=20.0).to_geometry(), 24.0)
+        is not None
+    )
+    assert (
+        check_fits(ChannelConfig(kind="periodic", length=40.0, height=40.0).to_geometry(), 24.0)
+        is None
+    )
     polys = ChannelConfig(
         kind="polylines",
         length=40.0,
@@ -421,6 +427,52 @@ def test_check_fits():
             {"points": [[40.0, 30.0], [0.0, 30.0]], "fluid_side": "left"},
         ],
     )
-    assert check_fits(polys, 24.0) is None
-    assert check_fits(polys, 32.0) is not None
-    assert check_fits(ChannelConfig(), -1.0) is not None
+    assert check_fits(polys.to_geometry(), 24.0) is None
+    assert check_fits(polys.to_geometry(), 32.0) is not None
+    assert check_fits(ChannelConfig().to_geometry(), -1.0) is not None
+
+
+def test_geometry_takes_plain_polylines():
+    """The geometry functions take a Channel of plain numbers and polylines (issue 9:
+    "geometry.py taking plain polylines"); a configuration only builds one."""
+    bottom = Polyline([[0.0, 0.0], [4.0, 0.0], [6.0, 1.0], [10.0, 1.0]])
+    top = Polyline([[10.0, 5.0], [0.0, 5.0]])
+    ch = Channel(10.0, 5.0, (bottom, top), inlet_end=4.0)
+    assert ch.bottom_and_top() == (bottom, top)
+    # exact: the trapezoid's 10 x 5 minus the ramp (1) and the raised floor (4 x 1)
+    assert fluid_area(ch) == pytest.approx(50.0 - 1.0 - 4.0, rel=1e-12)
+    # the narrowest gap over the inlet x in [0, 4] is 5; over the whole channel it is 4
+    assert check_fits(ch, 4.5) is None
+    assert "is 4" in check_fits(Channel(10.0, 5.0, (bottom, top), inlet_end=10.0), 4.5)
+    pos = fill_fluid(ch, 2.0, np.random.default_rng(3))
+    assert len(pos) == 90 and np.all(in_fluid(pos, ch.walls, 10.0))
+    # walls that are not the two bounding walls fall back on the quadrature
+    post = Polyline([[2.0, 2.0], [3.0, 2.0], [3.0, 3.0], [2.0, 3.0]], "right", closed=True)
+    with_post = Channel(10.0, 5.0, (bottom, top, post))
+    assert with_post.bottom_and_top() is None
+    assert fluid_area(with_post) == pytest.approx(44.0, abs=0.05)
+    # a channel with no walls is the periodic box
+    assert fluid_area(Channel(3.0, 2.0)) == 6.0
+
+
+def test_the_configured_channels_build_the_same_walls_as_the_builders():
+    """ChannelConfig.to_geometry() is the builders' channel of its kind."""
+    cfg = ChannelConfig(kind="constriction", constriction_width=8.0)
+    g = cfg.to_geometry()
+    made = constriction_channel(300.0, 40.0, 70.0, 70.0, 20.0, 70.0, 70.0, 8.0)
+    for a, b in zip(g.walls, made, strict=True):
+        np.testing.assert_array_equal(a.points, b.points)
+    assert g.inlet_end == 70.0 and ChannelConfig().to_geometry().inlet_end == 300.0
+    assert ChannelConfig(kind="periodic").to_geometry().walls == ()
+
+
+def test_a_configuration_section_is_refused_with_the_fix():
+    """A ChannelConfig has a length, a height and walls too (only the polylines kind's): taken
+    as a Channel it would be a periodic box, so the geometry functions refuse it."""
+    for call in (
+        lambda c: fluid_area(c),
+        lambda c: fill_fluid(c, 3.0, np.random.default_rng(0)),
+        lambda c: check_fits(c, 10.0),
+    ):
+        with pytest.raises(TypeError, match=r"ChannelConfig.to_geometry\(\)"):
+            call(constriction(12.0))

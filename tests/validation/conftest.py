@@ -41,7 +41,7 @@ def build_engine(
     md = cfg.engine_model(seed=seed)
     md.update(model or {})
     rng = np.random.default_rng(seed)
-    pos = geometry.fill_fluid(cfg.channel, cfg.system.density, rng)
+    pos = geometry.fill_fluid(cfg.channel.to_geometry(), cfg.system.density, rng)
     n = pos.shape[0]
     kbt, mass, inertia = md["kbt"], md["mass"], md["inertia"]
     vel = rng.normal(0.0, np.sqrt(kbt / mass), (n, 2))

@@ -118,7 +118,7 @@ def run_bulk(
         soft_steps=2000,
         eq_steps=eq,
     )
-    area = geometry.fluid_area(cfg.channel)
+    area = geometry.fluid_area(cfg.channel.to_geometry())
     chunk = psi_every or steps
     th, psis = [], []
     for _ in range(steps // chunk):
@@ -435,7 +435,7 @@ def channel_run(make_engine, height, force, *, dev, steps, ny, every=10, threads
         e.run(1000)
         dev_ubar.append(e.thermo()["px"] / e.thermo()["n"])
     e.enable_fields(1, ny, every)
-    area = geometry.fluid_area(cfg.channel)
+    area = geometry.fluid_area(cfg.channel.to_geometry())
     th = sample_thermo(e, area, steps, 100)
     prof = y_profile(e, 20.0, height)
     t = e.thermo()
@@ -693,7 +693,7 @@ def test_mass_balance(channel, expected):
     36000 for the straight 300 × 40 channel; every particle is on the fluid side of every wall
     and the engine accepts the state."""
     cfg = parse_config({"channel": channel})
-    pos = geometry.fill_fluid(cfg.channel, RHO, np.random.default_rng(22))
+    pos = geometry.fill_fluid(cfg.channel.to_geometry(), RHO, np.random.default_rng(22))
     assert pos.shape == (expected, 2)
     n = pos.shape[0]
     z = np.zeros(n)
