@@ -1,7 +1,7 @@
 //! Engine benchmark: ns per particle-step on the paper's 300 × 40, ρ = 3 fluid.
 #![allow(clippy::needless_range_loop)]
 //!
-//! `cargo bench -p mechanopore-core --bench engine -- [--threads K] [--steps N] [--mode M] [--lx L --ly H] [--skin S]`
+//! `cargo bench -p mechanopore-core --bench engine -- [--threads K] [--steps N] [--mode M] [--lx L --ly H] [--skin S] [--precision double|mixed]`
 //! modes: `pairs` (the pair kernel alone, ns per pair), `philox`, `dpd` (standard DPD: γ⊥ = 0, spin off, periodic — the LAMMPS `pair dpd` system),
 //! `fdpd` (full FDPD, periodic), `fdpd-walls` (full FDPD between walls y = 0, H, f = 0.06).
 //! Prints one line of key=value pairs per mode.
@@ -24,6 +24,11 @@ fn main() {
     let lx: f64 = arg(&args, "--lx").map_or(300.0, |v| v.parse().expect("--lx"));
     let ly: f64 = arg(&args, "--ly").map_or(40.0, |v| v.parse().expect("--ly"));
     let skin: Option<f64> = arg(&args, "--skin").map(|v| v.parse().expect("--skin"));
+    let precision = match arg(&args, "--precision").as_deref() {
+        None | Some("double") => mechanopore_core::model::PairPrecision::Double,
+        Some("mixed") => mechanopore_core::model::PairPrecision::Mixed,
+        Some(other) => panic!("--precision {other}: double or mixed"),
+    };
     if arg(&args, "--mode").as_deref() == Some("philox") {
         philox_cost();
         return;
@@ -45,6 +50,7 @@ fn main() {
         if let Some(skin) = skin {
             m.skin = skin;
         }
+        m.pair_precision = precision;
         match mode.as_str() {
             "dpd" => {
                 m.pairs[0].gamma_perp = 0.0;
@@ -69,8 +75,11 @@ fn main() {
         let th = e.thermo();
         let rss = rss_bytes() / n as f64;
         println!(
-            "mechanopore mode={mode} threads={threads} N={n} steps={steps} seconds={secs:.3} ns_per_particle_step={ns:.1} cpu_ns_per_particle_step={cpu_ns:.1} rss_bytes_per_particle={rss:.0} kin_x={:.4} kin_y={:.4} kin_rot={:.4} steps_per_list_rebuild={per_rebuild:.1}",
-            th.kin_x, th.kin_y, th.kin_rot
+            "mechanopore mode={mode} precision={} threads={threads} N={n} steps={steps} seconds={secs:.3} ns_per_particle_step={ns:.1} cpu_ns_per_particle_step={cpu_ns:.1} rss_bytes_per_particle={rss:.0} kin_x={:.4} kin_y={:.4} kin_rot={:.4} steps_per_list_rebuild={per_rebuild:.1}",
+            precision.name(),
+            th.kin_x,
+            th.kin_y,
+            th.kin_rot
         );
     }
 }
@@ -108,6 +117,7 @@ fn rss_bytes() -> f64 {
 /// the floor under any pair loop that evaluates each pair once per step with this noise.
 pub fn pair_cost() {
     use mechanopore_core::forces::PairParams;
+    use mechanopore_core::model::PairPrecision;
     use mechanopore_core::pairs::{evaluate, PairBatch, PairEnv, PairOut, BATCH};
     use mechanopore_core::rng::Noise;
     let params = [PairParams::new(50.0, 45.0, 45.0, 1.0, 0.1, 0.005)];
@@ -142,7 +152,12 @@ pub fn pair_cost() {
     let reps = 3000u64;
     let pairs = (reps * batches.len() as u64 * BATCH as u64) as f64;
     for (name, transverse) in [("dpd", false), ("fdpd", true)] {
-        for simd in [true, false] {
+        for (precision, simd) in [
+            (PairPrecision::Double, true),
+            (PairPrecision::Double, false),
+            (PairPrecision::Mixed, true),
+            (PairPrecision::Mixed, false),
+        ] {
             let mut acc = 0.0;
             let t0 = Instant::now();
             for r in 0..reps {
@@ -151,6 +166,7 @@ pub fn pair_cost() {
                     seed: 7,
                     step: r,
                     noise: Noise::Uniform,
+                    precision,
                 };
                 for b in &batches {
                     if transverse {
@@ -162,7 +178,10 @@ pub fn pair_cost() {
                 }
             }
             let ns = t0.elapsed().as_secs_f64() * 1e9 / pairs;
-            println!("pairs kernel={name} simd={simd} ns_per_pair={ns:.2} ({acc:.3e})");
+            println!(
+                "pairs kernel={name} precision={} simd={simd} ns_per_pair={ns:.2} ({acc:.3e})",
+                precision.name()
+            );
         }
     }
 }

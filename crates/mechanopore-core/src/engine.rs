@@ -462,6 +462,7 @@ impl Engine {
             seed: self.model.seed,
             step: self.step,
             noise: self.model.noise,
+            precision: self.model.pair_precision,
             transverse: self.transverse,
             simd: self.simd,
         };

@@ -34,6 +34,45 @@ pub enum LateralWeight {
     Double,
 }
 
+/// The arithmetic of the grid pair kernel (`pairs/`, physics.md §3.3).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum PairPrecision {
+    /// [C] default: every pair operation in f64 (the trajectories of `TRAJECTORY_VERSION`).
+    #[default]
+    Double,
+    /// The pair kernel in f32 (dx, dy, dv, ω̄ rounded to f32 from their f64 differences), the
+    /// per-pair results converted to f64 and summed in f64 (`pairs/mixed.rs`).
+    Mixed,
+}
+
+impl PairPrecision {
+    /// Both precisions, the default first.
+    pub const ALL: [PairPrecision; 2] = [PairPrecision::Double, PairPrecision::Mixed];
+
+    /// The name the model takes.
+    pub fn name(self) -> &'static str {
+        match self {
+            PairPrecision::Double => "double",
+            PairPrecision::Mixed => "mixed",
+        }
+    }
+}
+
+/// Deserialised by hand so that a bad value's error names the field.
+impl<'de> Deserialize<'de> for PairPrecision {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        let s = String::deserialize(d)?;
+        match s.as_str() {
+            "double" => Ok(PairPrecision::Double),
+            "mixed" => Ok(PairPrecision::Mixed),
+            _ => Err(serde::de::Error::custom(format!(
+                "pair_precision must be \"double\" or \"mixed\", got {s:?}"
+            ))),
+        }
+    }
+}
+
 /// Imaginary-fluid-particle wall interaction (physics.md §4).
 #[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
@@ -84,6 +123,9 @@ pub struct Model {
     pub mass: f64,
     pub inertia: f64,
     pub noise: Noise,
+    /// The arithmetic of the grid pair kernel; absent: "double".
+    #[serde(default)]
+    pub pair_precision: PairPrecision,
     /// Integrate spins; false freezes ω = 0 (standard DPD when every γ⊥ = 0).
     pub spin: bool,
     pub seed: u32,

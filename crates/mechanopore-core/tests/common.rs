@@ -2,7 +2,7 @@
 #![allow(dead_code)]
 
 use mechanopore_core::model::{
-    FluidSide, LateralWeight, Model, PairModel, PolylineModel, WallModel,
+    FluidSide, LateralWeight, Model, PairModel, PairPrecision, PolylineModel, WallModel,
 };
 use mechanopore_core::rng::Noise;
 use mechanopore_core::{Engine, State};
@@ -53,6 +53,7 @@ pub fn model(lx: f64, ly: f64, periodic: bool) -> Model {
         mass: 1.0,
         inertia: 0.125,
         noise: Noise::Uniform,
+        pair_precision: PairPrecision::Double,
         spin: true,
         seed: 42,
         body_force: [0.0, 0.0],
@@ -208,14 +209,25 @@ pub const FINGERPRINT_MODES: [&str; 4] = ["dpd", "fdpd", "fdpd-walls", "capsule"
 /// `FINGERPRINT_MODES`: standard DPD and full FDPD (periodic), FDPD between walls under a body
 /// force, and the same with a 40-bead capsule.
 pub fn fingerprint_run(mode: &str, threads: usize, steps: u64) -> u64 {
-    let mut e = fingerprint_engine(mode, threads);
+    fingerprint_run_in(PairPrecision::Double, mode, threads, steps)
+}
+
+/// `fingerprint_run` with the pair kernel in `precision`.
+pub fn fingerprint_run_in(precision: PairPrecision, mode: &str, threads: usize, steps: u64) -> u64 {
+    let mut e = fingerprint_engine_in(precision, mode, threads);
     e.run(steps).expect("run");
     fingerprint(&e)
 }
 
 /// The engine of `fingerprint_run` at step 0.
 pub fn fingerprint_engine(mode: &str, threads: usize) -> Engine {
+    fingerprint_engine_in(PairPrecision::Double, mode, threads)
+}
+
+/// The engine of `fingerprint_run_in` at step 0.
+pub fn fingerprint_engine_in(precision: PairPrecision, mode: &str, threads: usize) -> Engine {
     let mut m = model(40.0, 20.0, mode == "dpd" || mode == "fdpd");
+    m.pair_precision = precision;
     match mode {
         "dpd" => {
             m.pairs[0].gamma_perp = 0.0;

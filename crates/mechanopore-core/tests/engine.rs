@@ -3,6 +3,7 @@
 
 mod common;
 use common::*;
+use mechanopore_core::model::{Model, PairPrecision};
 use mechanopore_core::{Engine, Error};
 
 /// Cell list = brute force, in a periodic box and in a walled channel, after some steps (so the
@@ -84,36 +85,68 @@ fn angular_momentum_conservation() {
     }
 }
 
-/// Bitwise equality on 1, 2 and 3 threads, with walls and body force (3 threads also cut the
-/// binning into unequal parts).
-#[test]
-fn bitwise_equal_on_one_and_two_threads() {
+/// The channel of the determinism tests (walls, body force) with the pair kernel in
+/// `precision`: each of them runs in both precisions.
+fn channel(precision: PairPrecision) -> Model {
     let mut m = model(30.0, 10.0, false);
     m.body_force = [0.1, 0.0];
-    let s = fluid(&m, 3.0, 11);
-    let mut a = engine(m.clone(), s.clone(), 1);
-    a.run(300).unwrap();
-    for threads in [2, 3] {
-        let mut b = engine(m.clone(), s.clone(), threads);
-        b.run(300).unwrap();
-        assert_eq!(a.snapshot(), b.snapshot(), "{threads} threads");
-        assert_eq!(a.thermo(), b.thermo(), "{threads} threads");
+    m.pair_precision = precision;
+    m
+}
+
+/// Bitwise equality on 1, 2 and 3 threads, with walls and body force (3 threads also cut the
+/// binning into unequal parts), in both pair precisions.
+#[test]
+fn bitwise_equal_on_one_and_two_threads() {
+    for precision in PairPrecision::ALL {
+        let m = channel(precision);
+        let s = fluid(&m, 3.0, 11);
+        let mut a = engine(m.clone(), s.clone(), 1);
+        a.run(300).unwrap();
+        for threads in [2, 3] {
+            let mut b = engine(m.clone(), s.clone(), threads);
+            b.run(300).unwrap();
+            assert_eq!(
+                a.snapshot(),
+                b.snapshot(),
+                "{threads} threads {precision:?}"
+            );
+            assert_eq!(a.thermo(), b.thermo(), "{threads} threads {precision:?}");
+        }
     }
 }
 
-/// A run continued from a snapshot (state + forces + step) is bitwise the same.
+/// A run continued from a snapshot (state + forces + step) is bitwise the same, in both pair
+/// precisions.
 #[test]
 fn bitwise_restart() {
-    let mut m = model(30.0, 10.0, false);
-    m.body_force = [0.1, 0.0];
-    let s = fluid(&m, 3.0, 13);
-    let mut a = engine(m.clone(), s, 1);
-    a.run(137).unwrap();
-    let snap = a.snapshot();
-    let mut b = Engine::new(m, snap, a.step(), 2, false).unwrap();
-    a.run(263).unwrap();
-    b.run(263).unwrap();
-    assert_eq!(a.snapshot(), b.snapshot());
+    for precision in PairPrecision::ALL {
+        let m = channel(precision);
+        let s = fluid(&m, 3.0, 13);
+        let mut a = engine(m.clone(), s, 1);
+        a.run(137).unwrap();
+        let snap = a.snapshot();
+        let mut b = Engine::new(m, snap, a.step(), 2, false).unwrap();
+        a.run(263).unwrap();
+        b.run(263).unwrap();
+        assert_eq!(a.snapshot(), b.snapshot(), "{precision:?}");
+    }
+}
+
+/// Mixed precision runs its own kernel: the same start gives another trajectory (the
+/// statistics of the two are compared in tests/validation/test_precision.py).
+#[test]
+fn mixed_precision_runs_its_own_kernel() {
+    let run = |precision| {
+        let m = channel(precision);
+        let s = fluid(&m, 3.0, 19);
+        let mut e = engine(m, s, 1);
+        e.run(50).unwrap();
+        e.snapshot()
+    };
+    let (d, x) = (run(PairPrecision::Double), run(PairPrecision::Mixed));
+    assert_ne!(d.x, x.x);
+    assert!(max_rel_diff(&x.x, &d.x) < 1e-3, "50 steps stay close");
 }
 
 /// The list between rebuilds: its forces equal the brute-force oracle's at every step of a
@@ -145,10 +178,12 @@ fn verlet_list_equals_brute_force_at_every_step() {
 /// snapshot without references still restarts (the list is rebuilt from the positions).
 #[test]
 fn bitwise_restart_between_rebuilds() {
-    let mut m = model(30.0, 10.0, false);
-    m.body_force = [0.1, 0.0];
-    let s = fluid(&m, 3.0, 17);
-    for n in [61, 93] {
+    for (precision, n) in PairPrecision::ALL
+        .into_iter()
+        .flat_map(|p| [61, 93].map(|n| (p, n)))
+    {
+        let m = channel(precision);
+        let s = fluid(&m, 3.0, 17);
         let mut a = engine(m.clone(), s.clone(), 1);
         a.run(n).unwrap();
         let snap = a.snapshot();
@@ -163,8 +198,8 @@ fn bitwise_restart_between_rebuilds() {
         assert_eq!(b.snapshot(), snap, "the restart keeps the arrays as saved");
         a.run(n).unwrap();
         b.run(n).unwrap();
-        assert_eq!(a.snapshot(), b.snapshot(), "restart at {n}");
-        assert_eq!(a.thermo(), b.thermo(), "restart at {n}");
+        assert_eq!(a.snapshot(), b.snapshot(), "restart at {n} {precision:?}");
+        assert_eq!(a.thermo(), b.thermo(), "restart at {n} {precision:?}");
         let mut bare = snap.clone();
         bare.x_ref.clear();
         bare.y_ref.clear();
@@ -173,17 +208,20 @@ fn bitwise_restart_between_rebuilds() {
     }
 }
 
-/// The scalar paths (candidate scan and batch kernel) give the bits of the AVX2 paths.
+/// The scalar paths (candidate scan and batch kernel) give the bits of the SIMD paths, in both
+/// pair precisions.
 #[test]
 fn scalar_path_equals_simd_path() {
-    for mode in FINGERPRINT_MODES {
-        let run = |simd: bool| {
-            let mut e = fingerprint_engine(mode, 2);
-            e.set_simd(simd);
-            e.run(150).unwrap();
-            fingerprint(&e)
-        };
-        assert_eq!(run(true), run(false), "{mode}");
+    for precision in PairPrecision::ALL {
+        for mode in FINGERPRINT_MODES {
+            let run = |simd: bool| {
+                let mut e = fingerprint_engine_in(precision, mode, 2);
+                e.set_simd(simd);
+                e.run(150).unwrap();
+                fingerprint(&e)
+            };
+            assert_eq!(run(true), run(false), "{mode} {precision:?}");
+        }
     }
 }
 
@@ -324,4 +362,24 @@ fn a_wall_moving_across_itself_is_refused() {
         Err(other) => panic!("unexpected error {other}"),
         Ok(_) => panic!("accepted a wall moving across itself"),
     }
+}
+
+/// `pair_precision` in the JSON model: absent means double, "mixed" and "double" parse, any
+/// other value is refused with an error that names the field.
+#[test]
+fn pair_precision_is_validated() {
+    let mut v = serde_json::to_value(model(12.0, 9.0, true)).unwrap();
+    let parse = |v: &serde_json::Value| Model::from_json(&v.to_string());
+    v.as_object_mut().unwrap().remove("pair_precision");
+    assert_eq!(parse(&v).unwrap().pair_precision, PairPrecision::Double);
+    for p in PairPrecision::ALL {
+        v["pair_precision"] = p.name().into();
+        assert_eq!(parse(&v).unwrap().pair_precision, p);
+    }
+    v["pair_precision"] = "single".into();
+    let e = parse(&v).unwrap_err().to_string();
+    assert!(
+        e.contains("pair_precision") && e.contains("\"single\""),
+        "{e}"
+    );
 }

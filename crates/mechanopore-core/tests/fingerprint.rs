@@ -1,5 +1,6 @@
 //! The trajectories of `TRAJECTORY_VERSION`, pinned: the fingerprints (FNV-1a over every bit of
-//! the state and the virial) of 200-step runs in four modes, on 1 and 2 threads. A change that
+//! the state and the virial) of 200-step runs in four modes, on 1 and 2 threads, in both pair
+//! precisions (`integrator.pair_precision` double, the default, and mixed). A change that
 //! alters them must bump `mechanopore_core::TRAJECTORY_VERSION` and pin the new values here,
 //! so that finished runs and caches of the old engine are not reused as if they were the new
 //! one's (see `docs/decisions.md`).
@@ -9,6 +10,7 @@
 
 mod common;
 
+use mechanopore_core::model::PairPrecision;
 use mechanopore_core::TRAJECTORY_VERSION;
 
 /// (version, [(mode, fingerprint)]) — the values of version 3, the Verlet list (its pair order
@@ -24,22 +26,39 @@ const PINNED: (u32, [(&str, u64); 4]) = (
     ],
 );
 
+/// The same runs with the f32 pair kernel (`pairs/mixed.rs`), pinned when it was added
+/// (version 3).
+const PINNED_MIXED: (u32, [(&str, u64); 4]) = (
+    3,
+    [
+        ("dpd", 0x96de_2801_d766_ef97),
+        ("fdpd", 0x5e14_6d79_acc0_5c85),
+        ("fdpd-walls", 0xcdab_c50f_d34d_62dd),
+        ("capsule", 0x617b_c6be_a501_92fa),
+    ],
+);
+
 #[test]
 #[cfg(all(target_arch = "x86_64", target_os = "linux"))]
 fn trajectories_are_those_of_the_pinned_version() {
-    assert_eq!(
-        PINNED.0, TRAJECTORY_VERSION,
-        "TRAJECTORY_VERSION was bumped: pin the new fingerprints here"
-    );
-    for threads in [1, 2] {
-        for (mode, want) in PINNED.1 {
-            let got = common::fingerprint_run(mode, threads, 200);
-            assert_eq!(
-                got, want,
-                "{mode} on {threads} threads: fingerprint {got:016x}, pinned {want:016x}. The \
-                 trajectories changed: if that is intended, bump TRAJECTORY_VERSION and pin the \
-                 new values"
-            );
+    for (precision, pinned) in [
+        (PairPrecision::Double, PINNED),
+        (PairPrecision::Mixed, PINNED_MIXED),
+    ] {
+        assert_eq!(
+            pinned.0, TRAJECTORY_VERSION,
+            "TRAJECTORY_VERSION was bumped: pin the new fingerprints here"
+        );
+        for threads in [1, 2] {
+            for (mode, want) in pinned.1 {
+                let got = common::fingerprint_run_in(precision, mode, threads, 200);
+                assert_eq!(
+                    got, want,
+                    "{mode} {precision:?} on {threads} threads: fingerprint {got:016x}, pinned \
+                     {want:016x}. The trajectories changed: if that is intended, bump \
+                     TRAJECTORY_VERSION and pin the new values"
+                );
+            }
         }
     }
 }

@@ -1,11 +1,13 @@
 //! The pair evaluator's paths (scalar, AVX2, AVX-512; `mechanopore_core::pairs::SimdPath`) give
 //! bitwise the same trajectories: the fingerprints of 200-step runs in every mode of
-//! `common::fingerprint_run`, on each path this CPU has, forced in turn with `set_simd_path`.
-//! `tests/fingerprint.rs` pins the default (best) path's values; this file checks that the
-//! others agree with it, and that `MECHANOPORE_SIMD` selects the path.
+//! `common::fingerprint_run`, in both pair precisions (double and mixed), on each path this CPU
+//! has, forced in turn with `set_simd_path`. `tests/fingerprint.rs` pins the default (best)
+//! path's values; this file checks that the others agree with it, and that `MECHANOPORE_SIMD`
+//! selects the path.
 
 mod common;
 
+use mechanopore_core::model::PairPrecision;
 use mechanopore_core::pairs::{self, SimdPath};
 use std::sync::Mutex;
 
@@ -24,7 +26,10 @@ fn every_path_gives_the_same_trajectories() {
     let _turn = TURN.lock().unwrap_or_else(|e| e.into_inner());
     let paths = supported();
     eprintln!("paths: {paths:?}");
-    for mode in common::FINGERPRINT_MODES {
+    let cases = PairPrecision::ALL
+        .into_iter()
+        .flat_map(|p| common::FINGERPRINT_MODES.map(|m| (p, m)));
+    for (precision, mode) in cases {
         let mut seen: Vec<(SimdPath, usize, u64)> = Vec::new();
         for &path in &paths {
             assert_eq!(pairs::set_simd_path(Some(path)), path);
@@ -36,7 +41,7 @@ fn every_path_gives_the_same_trajectories() {
                 &[1]
             };
             for &t in threads {
-                seen.push((path, t, common::fingerprint_run(mode, t, 200)));
+                seen.push((path, t, common::fingerprint_run_in(precision, mode, t, 200)));
             }
         }
         pairs::set_simd_path(None);
@@ -44,7 +49,8 @@ fn every_path_gives_the_same_trajectories() {
         for &(p, t, f) in &seen[1..] {
             assert_eq!(
                 f, f0,
-                "{mode}: {p:?} on {t} threads gives {f:016x}, {p0:?} on {t0} gives {f0:016x}"
+                "{mode} {precision:?}: {p:?} on {t} threads gives {f:016x}, {p0:?} on {t0} gives \
+                 {f0:016x}"
             );
         }
     }

@@ -39,7 +39,7 @@ use super::cells::{CellList, Grid};
 use super::work::{ForcePtrs, Work, LANES};
 use crate::domain::Domain;
 use crate::forces::PairParams;
-use crate::model::Model;
+use crate::model::{Model, PairPrecision};
 use crate::pairs::{self, PairBatch, PairEnv, PairOut, BATCH};
 use crate::parallel::{chunk, chunks, Pool};
 use crate::rng::Noise;
@@ -54,6 +54,8 @@ pub(crate) struct PairSetup<'a> {
     pub seed: u32,
     pub step: u64,
     pub noise: Noise,
+    /// The arithmetic of the pair kernel (`pairs/mixed.rs` for `Mixed`).
+    pub precision: PairPrecision,
     /// Whether any kind pair has γ⊥ > 0 (full FDPD; otherwise the Groot–Warren kernel).
     pub transverse: bool,
     /// Whether to take the AVX2 paths where the CPU has them (false forces the scalar paths).
@@ -360,6 +362,7 @@ struct PairCtx<'a> {
     seed: u32,
     step: u64,
     noise: Noise,
+    precision: PairPrecision,
     simd: bool,
 }
 
@@ -404,6 +407,7 @@ impl VerletList {
             seed: s.seed,
             step: s.step,
             noise: s.noise,
+            precision: s.precision,
             simd: s.simd && pairs::have_avx2(),
         };
         let transverse = s.transverse;
@@ -460,6 +464,7 @@ impl<'a> PairCtx<'a> {
             seed: self.seed,
             step: self.step,
             noise: self.noise,
+            precision: self.precision,
         };
         pairs::evaluate::<T>(&env, &b.p, &mut b.out, self.simd);
         let f = &b.out;

@@ -175,3 +175,139 @@ unsafe fn kernel4<const T: bool>(
     _mm256_storeu_pd(o.tq.as_mut_ptr().add(l), mul(torque, inside));
     _mm256_storeu_pd(o.vir.as_mut_ptr().add(l), mul(vir, inside));
 }
+
+// ---- mixed precision (`mixed.rs`): eight f32 lanes per 256-bit register ----
+
+use super::mixed::{self, In, Lanes, Params};
+
+impl Lanes for __m256 {
+    const W: usize = 8;
+    #[inline(always)]
+    unsafe fn splat(v: f32) -> Self {
+        _mm256_set1_ps(v)
+    }
+    #[inline(always)]
+    unsafe fn load(a: &[f32]) -> Self {
+        debug_assert!(a.len() >= 8);
+        _mm256_loadu_ps(a.as_ptr())
+    }
+    #[inline(always)]
+    unsafe fn add(self, o: Self) -> Self {
+        _mm256_add_ps(self, o)
+    }
+    #[inline(always)]
+    unsafe fn sub(self, o: Self) -> Self {
+        _mm256_sub_ps(self, o)
+    }
+    #[inline(always)]
+    unsafe fn mul(self, o: Self) -> Self {
+        _mm256_mul_ps(self, o)
+    }
+    #[inline(always)]
+    unsafe fn div(self, o: Self) -> Self {
+        _mm256_div_ps(self, o)
+    }
+    #[inline(always)]
+    unsafe fn sqrt(self) -> Self {
+        _mm256_sqrt_ps(self)
+    }
+    #[inline(always)]
+    unsafe fn min(self, o: Self) -> Self {
+        _mm256_min_ps(self, o)
+    }
+    #[inline(always)]
+    unsafe fn max(self, o: Self) -> Self {
+        _mm256_max_ps(self, o)
+    }
+    #[inline(always)]
+    unsafe fn neg(self) -> Self {
+        _mm256_xor_ps(self, _mm256_set1_ps(-0.0))
+    }
+    #[inline(always)]
+    unsafe fn lt_one(self, o: Self) -> Self {
+        _mm256_and_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(self, o), _mm256_set1_ps(1.0))
+    }
+}
+
+/// `mixed::uniform` on eight words: the odd integer m, converted exactly, times the scale.
+#[inline(always)]
+unsafe fn uniform_f32(w: __m256i) -> __m256 {
+    let m = _mm256_or_si256(_mm256_srli_epi32::<7>(w), _mm256_set1_epi32(1));
+    let m = _mm256_sub_epi32(m, _mm256_set1_epi32(1 << 24));
+    _mm256_mul_ps(_mm256_cvtepi32_ps(m), _mm256_set1_ps(mixed::UNIFORM_SCALE))
+}
+
+/// Lanes l..l+8 of an f64 array, each rounded to f32 (`as f32`: round to nearest).
+#[inline(always)]
+unsafe fn load_f32(a: &[f64; BATCH], l: usize) -> __m256 {
+    let lo = _mm256_cvtpd_ps(_mm256_loadu_pd(a.as_ptr().add(l)));
+    let hi = _mm256_cvtpd_ps(_mm256_loadu_pd(a.as_ptr().add(l + 4)));
+    _mm256_set_m128(hi, lo)
+}
+
+/// Eight f32 lanes into lanes l..l+8 of an f64 array (exact).
+#[inline(always)]
+unsafe fn store_f64(a: &mut [f64; BATCH], l: usize, v: __m256) {
+    let p = a.as_mut_ptr().add(l);
+    _mm256_storeu_pd(p, _mm256_cvtps_pd(_mm256_castps256_ps128(v)));
+    _mm256_storeu_pd(p.add(4), _mm256_cvtps_pd(_mm256_extractf128_ps::<1>(v)));
+}
+
+/// [`super::evaluate`] in mixed precision: noise and kernel eight lanes at a time, whole
+/// registers up to the first multiple of 8 at or past `n` (the lanes past `n` are computed and
+/// never read).
+///
+/// # Safety
+/// The CPU must have AVX2; `b.n <= BATCH`.
+#[target_feature(enable = "avx2")]
+pub unsafe fn evaluate_mixed<const T: bool>(env: &PairEnv, b: &PairBatch, o: &mut PairOut) {
+    const _: () = assert!(BATCH % 8 == 0);
+    let n = b.n;
+    let mut xi1 = [0.0f32; BATCH];
+    let mut xi2 = [0.0f32; BATCH];
+    let key = rng::key(env.seed, Stream::Pair);
+    let s_lo = _mm256_set1_epi32(env.step as u32 as i32);
+    let s_hi = _mm256_set1_epi32((env.step >> 32) as u32 as i32);
+    let mut l = 0;
+    while l < n {
+        // SAFETY (loads/stores): l + 8 <= BATCH because l is a multiple of 8 below n <= BATCH.
+        let lo = _mm256_loadu_si256(b.id_lo.as_ptr().add(l) as *const __m256i);
+        let hi = _mm256_loadu_si256(b.id_hi.as_ptr().add(l) as *const __m256i);
+        let (w0, w1) = philox8([lo, hi, s_lo, s_hi], key);
+        match env.noise {
+            Noise::Uniform => {
+                _mm256_storeu_ps(xi1.as_mut_ptr().add(l), uniform_f32(w0));
+                _mm256_storeu_ps(xi2.as_mut_ptr().add(l), uniform_f32(w1));
+            }
+            Noise::Gaussian => {
+                let mut a = [0u32; 8];
+                let mut c = [0u32; 8];
+                _mm256_storeu_si256(a.as_mut_ptr() as *mut __m256i, w0);
+                _mm256_storeu_si256(c.as_mut_ptr() as *mut __m256i, w1);
+                for k in 0..8 {
+                    (xi1[l + k], xi2[l + k]) = mixed::unit_pair(Noise::Gaussian, a[k], c[k]);
+                }
+            }
+        }
+        l += 8;
+    }
+    let mut l = 0;
+    while l < n {
+        let p = Params::<__m256>::lanes(env.params, b, l);
+        let x = In {
+            dx: load_f32(&b.dx, l),
+            dy: load_f32(&b.dy, l),
+            dvx: load_f32(&b.dvx, l),
+            dvy: load_f32(&b.dvy, l),
+            wbar: load_f32(&b.wbar, l),
+            xi1: _mm256_loadu_ps(xi1.as_ptr().add(l)),
+            xi2: _mm256_loadu_ps(xi2.as_ptr().add(l)),
+        };
+        let f = mixed::kernel::<__m256, T>(&p, &x);
+        store_f64(&mut o.fx, l, f.fx);
+        store_f64(&mut o.fy, l, f.fy);
+        store_f64(&mut o.tq, l, f.tq);
+        store_f64(&mut o.vir, l, f.vir);
+        l += 8;
+    }
+}

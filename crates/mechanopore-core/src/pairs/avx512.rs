@@ -57,6 +57,24 @@ unsafe fn philox16<const K: usize>(
     c.map(|[c0, c1, _, _]| (c0, c1))
 }
 
+/// Philox output words 0 and 1 of lanes `l..l + 16 K`, `K` chains of sixteen.
+#[inline(always)]
+unsafe fn words<const K: usize>(
+    b: &PairBatch,
+    keys: &[(__m512i, __m512i); 10],
+    s_lo: __m512i,
+    s_hi: __m512i,
+    l: usize,
+) -> [(__m512i, __m512i); K] {
+    // SAFETY (loads): l + 16 K <= BATCH (see the callers' loops).
+    let ctr: [[__m512i; 4]; K] = core::array::from_fn(|q| {
+        let lo = _mm512_loadu_si512(b.id_lo.as_ptr().add(l + 16 * q) as *const _);
+        let hi = _mm512_loadu_si512(b.id_hi.as_ptr().add(l + 16 * q) as *const _);
+        [lo, hi, s_lo, s_hi]
+    });
+    philox16::<K>(ctr, keys)
+}
+
 /// The noise of lanes `l..l + 16 K` into `xi1`, `xi2`.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
@@ -70,13 +88,7 @@ unsafe fn noise<const K: usize>(
     xi2: &mut [f64; BATCH],
     l: usize,
 ) {
-    // SAFETY (loads/stores): l + 16 K <= BATCH (see the caller's loop).
-    let ctr: [[__m512i; 4]; K] = core::array::from_fn(|q| {
-        let lo = _mm512_loadu_si512(b.id_lo.as_ptr().add(l + 16 * q) as *const _);
-        let hi = _mm512_loadu_si512(b.id_hi.as_ptr().add(l + 16 * q) as *const _);
-        [lo, hi, s_lo, s_hi]
-    });
-    let w = philox16::<K>(ctr, keys);
+    let w = words::<K>(b, keys, s_lo, s_hi, l);
     for (q, &(w0, w1)) in w.iter().enumerate() {
         let l = l + 16 * q;
         match env.noise {
@@ -176,16 +188,9 @@ impl Params8 {
     }
 }
 
-/// # Safety
-/// The CPU must have AVX-512F. Reads and writes stay inside the fixed-size arrays of `b` and
-/// `o` (lanes `0..b.n`, `b.n <= BATCH`) and the local noise arrays.
-#[target_feature(enable = "avx512f")]
-pub unsafe fn evaluate<const T: bool>(env: &PairEnv, b: &PairBatch, o: &mut PairOut) {
-    let n = b.n;
-    debug_assert!(n <= BATCH);
-    let mut xi1 = [0.0f64; BATCH];
-    let mut xi2 = [0.0f64; BATCH];
-    // the round keys, broadcast once per batch
+/// The round keys of the pair stream (broadcast once per batch) and the step's counter words.
+#[inline(always)]
+unsafe fn round_keys(env: &PairEnv) -> ([(__m512i, __m512i); 10], __m512i, __m512i) {
     let mut keys = [(_mm512_setzero_si512(), _mm512_setzero_si512()); 10];
     let [mut k0, mut k1] = rng::key(env.seed, Stream::Pair);
     for (round, k) in keys.iter_mut().enumerate() {
@@ -197,6 +202,19 @@ pub unsafe fn evaluate<const T: bool>(env: &PairEnv, b: &PairBatch, o: &mut Pair
     }
     let s_lo = _mm512_set1_epi32(env.step as u32 as i32);
     let s_hi = _mm512_set1_epi32((env.step >> 32) as u32 as i32);
+    (keys, s_lo, s_hi)
+}
+
+/// # Safety
+/// The CPU must have AVX-512F. Reads and writes stay inside the fixed-size arrays of `b` and
+/// `o` (lanes `0..b.n`, `b.n <= BATCH`) and the local noise arrays.
+#[target_feature(enable = "avx512f")]
+pub unsafe fn evaluate<const T: bool>(env: &PairEnv, b: &PairBatch, o: &mut PairOut) {
+    let n = b.n;
+    debug_assert!(n <= BATCH);
+    let mut xi1 = [0.0f64; BATCH];
+    let mut xi2 = [0.0f64; BATCH];
+    let (keys, s_lo, s_hi) = round_keys(env);
     // noise, 32 lanes at a time in two interleaved chains while more than 16 are left, then 16
     // (lanes past n compute garbage that is never read). l stays a multiple of 16, so with
     // BATCH a multiple of 16: two chains run only at l < n - 16 <= BATCH - 16, hence
@@ -289,4 +307,156 @@ unsafe fn kernel8<const T: bool>(
     _mm512_storeu_pd(o.fy.as_mut_ptr().add(l), mul(fy, inside));
     _mm512_storeu_pd(o.tq.as_mut_ptr().add(l), mul(torque, inside));
     _mm512_storeu_pd(o.vir.as_mut_ptr().add(l), mul(vir, inside));
+}
+
+// ---- mixed precision (`mixed.rs`): sixteen f32 lanes per 512-bit register ----
+
+use super::mixed::{self, In, Lanes, Params};
+
+impl Lanes for __m512 {
+    const W: usize = 16;
+    #[inline(always)]
+    unsafe fn splat(v: f32) -> Self {
+        _mm512_set1_ps(v)
+    }
+    #[inline(always)]
+    unsafe fn load(a: &[f32]) -> Self {
+        debug_assert!(a.len() >= 16);
+        _mm512_loadu_ps(a.as_ptr())
+    }
+    #[inline(always)]
+    unsafe fn add(self, o: Self) -> Self {
+        _mm512_add_ps(self, o)
+    }
+    #[inline(always)]
+    unsafe fn sub(self, o: Self) -> Self {
+        _mm512_sub_ps(self, o)
+    }
+    #[inline(always)]
+    unsafe fn mul(self, o: Self) -> Self {
+        _mm512_mul_ps(self, o)
+    }
+    #[inline(always)]
+    unsafe fn div(self, o: Self) -> Self {
+        _mm512_div_ps(self, o)
+    }
+    #[inline(always)]
+    unsafe fn sqrt(self) -> Self {
+        _mm512_sqrt_ps(self)
+    }
+    #[inline(always)]
+    unsafe fn min(self, o: Self) -> Self {
+        _mm512_min_ps(self, o)
+    }
+    #[inline(always)]
+    unsafe fn max(self, o: Self) -> Self {
+        _mm512_max_ps(self, o)
+    }
+    #[inline(always)]
+    unsafe fn neg(self) -> Self {
+        // AVX-512F has no `xor_ps` (that is DQ): flip the sign bit as integers
+        _mm512_castsi512_ps(_mm512_xor_si512(
+            _mm512_castps_si512(self),
+            _mm512_set1_epi32(i32::MIN),
+        ))
+    }
+    #[inline(always)]
+    unsafe fn lt_one(self, o: Self) -> Self {
+        _mm512_maskz_mov_ps(
+            _mm512_cmp_ps_mask::<_CMP_LT_OQ>(self, o),
+            _mm512_set1_ps(1.0),
+        )
+    }
+}
+
+/// `mixed::uniform` on sixteen words: the odd integer m, converted exactly, times the scale.
+#[inline(always)]
+unsafe fn uniform_f32(w: __m512i) -> __m512 {
+    let m = _mm512_or_si512(_mm512_srli_epi32::<7>(w), _mm512_set1_epi32(1));
+    let m = _mm512_sub_epi32(m, _mm512_set1_epi32(1 << 24));
+    _mm512_mul_ps(_mm512_cvtepi32_ps(m), _mm512_set1_ps(mixed::UNIFORM_SCALE))
+}
+
+/// Lanes l..l+16 of an f64 array, each rounded to f32 (`as f32`: round to nearest).
+#[inline(always)]
+unsafe fn load_f32(a: &[f64; BATCH], l: usize) -> __m512 {
+    let lo = _mm512_cvtpd_ps(_mm512_loadu_pd(a.as_ptr().add(l)));
+    let hi = _mm512_cvtpd_ps(_mm512_loadu_pd(a.as_ptr().add(l + 8)));
+    _mm512_castpd_ps(_mm512_insertf64x4::<1>(
+        _mm512_castpd256_pd512(_mm256_castps_pd(lo)),
+        _mm256_castps_pd(hi),
+    ))
+}
+
+/// Sixteen f32 lanes into lanes l..l+16 of an f64 array (exact).
+#[inline(always)]
+unsafe fn store_f64(a: &mut [f64; BATCH], l: usize, v: __m512) {
+    let p = a.as_mut_ptr().add(l);
+    let hi = _mm256_castpd_ps(_mm512_extractf64x4_pd::<1>(_mm512_castps_pd(v)));
+    _mm512_storeu_pd(p, _mm512_cvtps_pd(_mm512_castps512_ps256(v)));
+    _mm512_storeu_pd(p.add(8), _mm512_cvtps_pd(hi));
+}
+
+/// [`super::evaluate`] in mixed precision: Philox sixteen lanes per chain (two chains while
+/// more than sixteen lanes are left), the kernel sixteen lanes at a time, whole registers up
+/// to the first multiple of 16 at or past `n` (the lanes past `n` are computed and never read).
+///
+/// # Safety
+/// The CPU must have AVX-512F; `b.n <= BATCH`.
+#[target_feature(enable = "avx512f")]
+pub unsafe fn evaluate_mixed<const T: bool>(env: &PairEnv, b: &PairBatch, o: &mut PairOut) {
+    let n = b.n;
+    debug_assert!(n <= BATCH);
+    let mut xi1 = [0.0f32; BATCH];
+    let mut xi2 = [0.0f32; BATCH];
+    let (keys, s_lo, s_hi) = round_keys(env);
+    // l stays a multiple of 16 (as in `evaluate`): two chains only while l + 32 <= BATCH
+    let mut l = 0;
+    while l < n {
+        let k = if n - l > 16 { 2 } else { 1 };
+        let mut w = [(_mm512_setzero_si512(), _mm512_setzero_si512()); 2];
+        if k == 2 {
+            w = words::<2>(b, &keys, s_lo, s_hi, l);
+        } else {
+            w[0] = words::<1>(b, &keys, s_lo, s_hi, l)[0];
+        }
+        for (q, &(w0, w1)) in w[..k].iter().enumerate() {
+            let l = l + 16 * q;
+            match env.noise {
+                Noise::Uniform => {
+                    _mm512_storeu_ps(xi1.as_mut_ptr().add(l), uniform_f32(w0));
+                    _mm512_storeu_ps(xi2.as_mut_ptr().add(l), uniform_f32(w1));
+                }
+                Noise::Gaussian => {
+                    let mut a = [0u32; 16];
+                    let mut c = [0u32; 16];
+                    _mm512_storeu_si512(a.as_mut_ptr() as *mut _, w0);
+                    _mm512_storeu_si512(c.as_mut_ptr() as *mut _, w1);
+                    for j in 0..16 {
+                        (xi1[l + j], xi2[l + j]) = mixed::unit_pair(Noise::Gaussian, a[j], c[j]);
+                    }
+                }
+            }
+        }
+        l += 16 * k;
+    }
+    let mut l = 0;
+    while l < n {
+        let p = Params::<__m512>::lanes(env.params, b, l);
+        let x = In {
+            dx: load_f32(&b.dx, l),
+            dy: load_f32(&b.dy, l),
+            dvx: load_f32(&b.dvx, l),
+            dvy: load_f32(&b.dvy, l),
+            wbar: load_f32(&b.wbar, l),
+            xi1: _mm512_loadu_ps(xi1.as_ptr().add(l)),
+            xi2: _mm512_loadu_ps(xi2.as_ptr().add(l)),
+        };
+        let f = mixed::kernel::<__m512, T>(&p, &x);
+        store_f64(&mut o.fx, l, f.fx);
+        store_f64(&mut o.fy, l, f.fy);
+        store_f64(&mut o.tq, l, f.tq);
+        store_f64(&mut o.vir, l, f.vir);
+        l += 16;
+    }
 }

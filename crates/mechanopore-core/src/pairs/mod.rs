@@ -12,6 +12,11 @@
 //! every path. The tests `simd_paths_equal_scalar` (here) and `tests/simd_paths.rs` (whole
 //! trajectories) check this.
 //!
+//! Two precisions ([`PairEnv::precision`], the model's `pair_precision`): `Double`, the f64
+//! kernel above (AVX-512: eight pairs per register, AVX2: four), and `Mixed`, the f32 kernel of
+//! `mixed.rs`, written once over a lane type (`f32`, `__m256`, `__m512`: one, eight, sixteen
+//! pairs per operation), with the same contract: every path gives the scalar path's bits.
+//!
 //! The path is the best the CPU has (`is_x86_feature_detected!`), unless the environment
 //! variable `MECHANOPORE_SIMD` = `scalar` | `avx2` | `avx512` (read once, at the first pair
 //! evaluation) or [`set_simd_path`] asks for a lower one. A path the CPU lacks is never taken:
@@ -19,6 +24,7 @@
 //! of the pair loop ([`have_avx2`]), so that it runs the code of a CPU without AVX2.
 
 use crate::forces::{fdpd_pair, PairParams};
+use crate::model::PairPrecision;
 use crate::rng::{self, Noise, Stream};
 use std::sync::atomic::{AtomicU8, Ordering};
 use std::sync::OnceLock;
@@ -87,6 +93,8 @@ pub struct PairEnv<'a> {
     pub seed: u32,
     pub step: u64,
     pub noise: Noise,
+    /// f64 kernel (`Double`) or the f32 kernel of `mixed.rs` (`Mixed`).
+    pub precision: PairPrecision,
 }
 
 /// The implementations of [`evaluate`], lowest first.
@@ -199,6 +207,9 @@ pub fn evaluate<const T: bool>(env: &PairEnv, b: &PairBatch, o: &mut PairOut, si
 /// `evaluate` on `path`, which must be supported here (else the scalar path runs).
 #[inline]
 fn evaluate_on<const T: bool>(path: SimdPath, env: &PairEnv, b: &PairBatch, o: &mut PairOut) {
+    if env.precision == PairPrecision::Mixed {
+        return evaluate_mixed_on::<T>(path, env, b, o);
+    }
     #[cfg(target_arch = "x86_64")]
     match path.min(best_simd_path()) {
         // SAFETY: the CPU has AVX-512F (best_simd_path); the function reads and writes only
@@ -210,6 +221,22 @@ fn evaluate_on<const T: bool>(path: SimdPath, env: &PairEnv, b: &PairBatch, o: &
     }
     let _ = path;
     evaluate_scalar::<T>(env, b, o, 0, b.n);
+}
+
+/// `evaluate_on` in mixed precision (`mixed.rs`).
+#[inline]
+fn evaluate_mixed_on<const T: bool>(path: SimdPath, env: &PairEnv, b: &PairBatch, o: &mut PairOut) {
+    #[cfg(target_arch = "x86_64")]
+    match path.min(best_simd_path()) {
+        // SAFETY: the CPU has AVX-512F (best_simd_path); the function reads and writes only
+        // inside the fixed-size arrays of `b` and `o`, b.n <= BATCH (asserted by the caller).
+        SimdPath::Avx512 => return unsafe { avx512::evaluate_mixed::<T>(env, b, o) },
+        // SAFETY: as above, with AVX2.
+        SimdPath::Avx2 => return unsafe { avx2::evaluate_mixed::<T>(env, b, o) },
+        SimdPath::Scalar => {}
+    }
+    let _ = path;
+    mixed::evaluate_scalar::<T>(env, b, o);
 }
 
 /// One lane, the reference definition: Philox block, unit-variance pair, clamped kernel, mask.
@@ -261,6 +288,7 @@ fn evaluate_scalar<const T: bool>(
 mod avx2;
 #[cfg(target_arch = "x86_64")]
 mod avx512;
+mod mixed;
 
 #[cfg(test)]
 mod tests {
@@ -364,7 +392,10 @@ mod tests {
             .collect();
         eprintln!("paths checked against scalar: {paths:?}");
         let mut edge = 0;
-        for noise in [Noise::Uniform, Noise::Gaussian] {
+        for (noise, precision) in [Noise::Uniform, Noise::Gaussian]
+            .into_iter()
+            .flat_map(|n| PairPrecision::ALL.map(|p| (n, p)))
+        {
             for seed in 0..40u64 {
                 let n = [BATCH, 61, 1, 0, 7, 8, 9, 16, 17, 33, 63][seed as usize % 11];
                 let nk = [1, 2, 4][seed as usize % 3];
@@ -374,10 +405,11 @@ mod tests {
                     seed: seed as u32 * 77,
                     step: seed * 0x1_0000_0003,
                     noise,
+                    precision,
                 };
                 let mut want = PairOut::default();
                 for &path in &paths {
-                    let what = format!("{path:?} {noise:?} seed {seed} n {n}");
+                    let what = format!("{path:?} {noise:?} {precision:?} seed {seed} n {n}");
                     let mut got = PairOut::default();
                     evaluate_on::<true>(SimdPath::Scalar, &env, &b, &mut want);
                     evaluate_on::<true>(path, &env, &b, &mut got);
@@ -389,7 +421,7 @@ mod tests {
                 edge += (0..n).filter(|l| l % 7 == 3).count();
             }
         }
-        assert!(edge > 50);
+        assert!(edge > 100);
     }
 
     /// The kernel's edge lanes give what the reference says: exact zeros at and beyond a kind's
@@ -423,26 +455,115 @@ mod tests {
             b.id_hi[l] = 100 + l as u32;
             b.kp[l] = if l < 8 { 0 } else { 2 };
         }
-        let env = PairEnv {
-            params: &params,
-            seed: 3,
-            step: 9,
-            noise: Noise::Uniform,
-        };
-        let mut want = PairOut::default();
-        evaluate_on::<true>(SimdPath::Scalar, &env, &b, &mut want);
-        for l in 0..16 {
-            let masked = b.r2[l] >= params[b.kp[l] as usize].r_cut.powi(2);
-            if masked {
-                assert!(want.fx[l] == 0.0 && want.vir[l] == 0.0, "lane {l}");
+        for precision in PairPrecision::ALL {
+            let env = PairEnv {
+                params: &params,
+                seed: 3,
+                step: 9,
+                noise: Noise::Uniform,
+                precision,
+            };
+            let mut want = PairOut::default();
+            evaluate_on::<true>(SimdPath::Scalar, &env, &b, &mut want);
+            for l in 0..16 {
+                let rc = params[b.kp[l] as usize].r_cut;
+                // in f32, r² is that of the rounded dx: the mask is r² < rc² in f32
+                let masked = match precision {
+                    PairPrecision::Double => b.r2[l] >= rc.powi(2),
+                    PairPrecision::Mixed => {
+                        (b.dx[l] as f32).powi(2) >= (rc * rc) as f32 && b.dy[l] == 0.0
+                    }
+                };
+                if masked {
+                    assert!(want.fx[l] == 0.0 && want.vir[l] == 0.0, "lane {l}");
+                }
+                assert!(want.fx[l].is_finite() && want.tq[l].is_finite(), "lane {l}");
             }
-            assert!(want.fx[l].is_finite() && want.tq[l].is_finite(), "lane {l}");
+            for path in SimdPath::ALL.into_iter().filter(|p| p.supported()) {
+                let mut got = PairOut::default();
+                evaluate_on::<true>(path, &env, &b, &mut got);
+                same(&got, &want, b.n, true, path.name());
+            }
         }
-        for path in SimdPath::ALL.into_iter().filter(|p| p.supported()) {
-            let mut got = PairOut::default();
-            evaluate_on::<true>(path, &env, &b, &mut got);
-            same(&got, &want, b.n, true, path.name());
+    }
+
+    /// Mixed precision gives the forces of double precision to f32 precision: for random pairs
+    /// (both kernels, both noises), every component of the force, the torque and r·F^C agree
+    /// within 1e-6 × the lane's scale: the sum of the magnitudes of its terms at Γ = 1
+    /// (a + γ∥ |u| + σ∥ |ξ1| + γ⊥ |u| + σ⊥ |ξ2|, |u| = |Δv| + |ω̄| r; times r for the torque
+    /// and the virial), since Γ = 1 − r/rc carries an absolute f32 error of about 2⁻²⁴ however
+    /// small it is. The noises differ by the f32 noise's 24-bit resolution (≤ 2⁻²⁴ √12 for
+    /// uniform), inside that.
+    #[test]
+    fn mixed_agrees_with_double_to_f32_precision() {
+        const TOL: f64 = 1e-6;
+        let params = params();
+        let mut worst = 0.0f64;
+        let mut differ = 0;
+        for noise in [Noise::Uniform, Noise::Gaussian] {
+            for seed in 0..60u64 {
+                let b = random_batch(1000 + seed, BATCH, [1, 2, 4][seed as usize % 3]);
+                let env = |precision| PairEnv {
+                    params: &params,
+                    seed: seed as u32,
+                    step: seed * 31,
+                    noise,
+                    precision,
+                };
+                for transverse in [false, true] {
+                    let (mut d, mut m) = (PairOut::default(), PairOut::default());
+                    let (ed, em) = (env(PairPrecision::Double), env(PairPrecision::Mixed));
+                    if transverse {
+                        evaluate_on::<true>(SimdPath::Scalar, &ed, &b, &mut d);
+                        evaluate_on::<true>(simd_path(), &em, &b, &mut m);
+                    } else {
+                        evaluate_on::<false>(SimdPath::Scalar, &ed, &b, &mut d);
+                        evaluate_on::<false>(simd_path(), &em, &b, &mut m);
+                    }
+                    for l in 0..b.n {
+                        let p = &params[b.kp[l] as usize];
+                        let r = b.r2[l].sqrt().max(1e-9);
+                        if r >= p.r_cut {
+                            // beyond the cutoff double masks; mixed may unmask a pair an f32
+                            // ulp inside, where Γ ≈ 1e-7: inside TOL too, but not checked
+                            continue;
+                        }
+                        let (xi1, xi2) = rng::pair_noise(
+                            env(PairPrecision::Double).seed,
+                            noise,
+                            env(PairPrecision::Double).step,
+                            b.id_lo[l],
+                            b.id_hi[l],
+                        );
+                        let u = b.dvx[l].hypot(b.dvy[l]) + b.wbar[l].abs() * r;
+                        let mut scale = p.a + p.gamma_par * u + p.sigma_par_dt * xi1.abs();
+                        if transverse {
+                            scale += p.gamma_perp * u + p.sigma_perp_dt * xi2.abs();
+                        }
+                        let scale = scale.max(1e-30);
+                        let mut check = |what: &str, a: f64, c: f64, s: f64| {
+                            let e = (a - c).abs() / s;
+                            worst = worst.max(e);
+                            assert!(
+                                e <= TOL,
+                                "{what} lane {l} seed {seed} {noise:?} T={transverse}: \
+                                 mixed {a} double {c} (relative {e:.2e})"
+                            );
+                        };
+                        differ += usize::from(m.fx[l] != d.fx[l]);
+                        check("fx", m.fx[l], d.fx[l], scale);
+                        check("fy", m.fy[l], d.fy[l], scale);
+                        check("vir", m.vir[l], d.vir[l], scale * r);
+                        if transverse {
+                            check("tq", m.tq[l], d.tq[l], scale * r);
+                        }
+                    }
+                }
+            }
         }
+        eprintln!("largest mixed − double difference: {worst:.2e} of the lane's scale");
+        // the mixed path ran (f32 results are not the f64 ones)
+        assert!(differ > 1000, "only {differ} lanes differ");
     }
 
     #[test]
