@@ -12,7 +12,7 @@ A config file looks like::
                           #   lateral_weight
     [channel]             # kind = "straight" | "constriction" | "polylines" | "periodic"
     [[channel.walls]]     # only for kind = "polylines": points, fluid_side, closed
-    [integrator]          # dt, lambda, noise, spin
+    [integrator]          # dt, lambda, noise, pair_precision, spin
     [flow]                # body_force, body_force_y
     [run]                 # steps, seed, threads, output cadences, soft start, sort_every, skin
 
@@ -418,6 +418,14 @@ class IntegratorConfig(_Section):
             "(uniform is cheaper)."
         ),
     )
+    pair_precision: Literal["double", "mixed"] = Field(
+        "double",
+        description=(
+            "[C] arithmetic of the particle-pair kernel: 'double' (f64) or 'mixed' (f32 kernel, "
+            "forces summed and particles integrated in f64; physics.md §3.3). Both are bitwise "
+            "reproducible; double stays the default pending the long validation."
+        ),
+    )
     spin: bool = Field(True, description="Integrate particle spins (False = standard DPD).")
 
 
@@ -791,7 +799,7 @@ class RunConfig(_Section):
         Shape (floats as Python floats)::
 
             {"lx", "ly", "periodic_y", "kbt", "dt", "lambda", "mass", "inertia", "noise",
-             "spin", "seed", "body_force": [fx, fy], "kinds": ["fluid"],
+             "pair_precision", "spin", "seed", "body_force": [fx, fy], "kinds": ["fluid"],
              "pairs": [{"kind_a", "kind_b", "a", "gamma_par", "gamma_perp", "r_cut"}],
              "wall": {"a", "gamma_par", "gamma_perp", "alpha", "r_cut", "lateral_weight"},
              "polylines": [{"points", "fluid_side", "closed"}, ...], "sort_every", "skin"}
@@ -815,6 +823,7 @@ class RunConfig(_Section):
             "mass": float(self.system.mass),
             "inertia": float(self.system.inertia),
             "noise": str(self.integrator.noise),
+            "pair_precision": str(self.integrator.pair_precision),
             "spin": bool(self.integrator.spin),
             "seed": seed,
             "body_force": [float(self.flow.body_force), float(self.flow.body_force_y)],

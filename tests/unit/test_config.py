@@ -35,6 +35,7 @@ TOP_KEYS = {
     "mass",
     "inertia",
     "noise",
+    "pair_precision",
     "spin",
     "seed",
     "body_force",
@@ -88,6 +89,7 @@ def test_defaults_are_the_papers_values():
     assert cfg.integrator.dt == 0.005
     assert cfg.integrator.lambda_ == 0.5
     assert cfg.integrator.noise == "uniform"
+    assert cfg.integrator.pair_precision == "double"
     assert cfg.integrator.spin is True
     assert cfg.flow.body_force == 0.06
     assert cfg.flow.body_force_y == 0.0
@@ -103,6 +105,7 @@ def test_choice_fields_are_documented_as_c_decisions():
     fields = [
         (IntegratorConfig, "lambda_"),
         (IntegratorConfig, "noise"),
+        (IntegratorConfig, "pair_precision"),
         (SystemConfig, "inertia"),
         (SystemConfig, "mass"),
         (WallConfig, "alpha"),
@@ -112,6 +115,14 @@ def test_choice_fields_are_documented_as_c_decisions():
     for model, name in fields:
         description = model.model_fields[name].description
         assert description and description.startswith("[C]"), (model.__name__, name)
+
+
+def test_pair_precision_reaches_the_engine_and_a_bad_value_is_one_line():
+    model = parse_config({"integrator": {"pair_precision": "mixed"}}).engine_model(seed=1)
+    assert model["pair_precision"] == "mixed"
+    with pytest.raises(ConfigError) as info:
+        parse_config({"integrator": {"pair_precision": "f32"}})
+    assert str(info.value) == ("integrator.pair_precision: must be 'double' or 'mixed' (got 'f32')")
 
 
 def test_lambda_accepts_toml_key_and_python_name():
@@ -295,6 +306,7 @@ def test_engine_model_straight():
     assert model["body_force"] == [0.06, 0.0]
     assert model["lambda"] == 0.5
     assert model["noise"] == "uniform" and model["spin"] is True
+    assert model["pair_precision"] == "double"
     assert model["pairs"][0] == {
         "kind_a": "fluid",
         "kind_b": "fluid",
