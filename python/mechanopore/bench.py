@@ -7,6 +7,9 @@ System (the LAMMPS deck in ``shared/bench/lammps``): 300 × 40 rc, ρ = 3 (N = 3
 - ``fdpd``: full FDPD (γ⊥ = 45, spins), periodic;
 - ``fdpd-walls``: full FDPD in the paper's straight channel (walls y = 0, 40), f = 0.06.
 
+``--precision double,mixed`` times each case with the pair kernel in each precision
+(``integrator.pair_precision``; physics.md §3.3), back to back on the same system.
+
 ``--capsule`` adds a capsule transit step: the paper's W = 12 constriction, f = 0.06, the capsule
 inserted in the relaxed fluid at (35, 20), with the paper's permeable ring, the impermeable
 membrane, and the impermeable membrane with bending (k_b = 5); the three are timed in
@@ -30,7 +33,7 @@ from mechanopore.engine import make_engine, run_steps, soft_start, state_of
 from mechanopore.simulation import initial_state
 
 
-def _config(case: str, lx: float, ly: float) -> Any:
+def _config(case: str, lx: float, ly: float, precision: str = "double") -> Any:
     channel = {
         "kind": "straight" if case == "fdpd-walls" else "periodic",
         "length": lx,
@@ -42,6 +45,7 @@ def _config(case: str, lx: float, ly: float) -> Any:
         data["integrator"] = {"spin": False}
     if case == "fdpd-walls":
         data["flow"] = {"body_force": 0.06}
+    data["integrator"] = data.get("integrator", {}) | {"pair_precision": precision}
     return parse_config(data)
 
 
@@ -54,10 +58,15 @@ def _rss_bytes() -> int:
 
 
 def time_engine(
-    case: str, threads: int, steps: int, lx: float = 300.0, ly: float = 40.0
+    case: str,
+    threads: int,
+    steps: int,
+    lx: float = 300.0,
+    ly: float = 40.0,
+    precision: str = "double",
 ) -> dict[str, Any]:
-    """ns per particle-step of one case."""
-    cfg = _config(case, lx, ly)
+    """ns per particle-step of one case, the pair kernel in ``precision``."""
+    cfg = _config(case, lx, ly, precision)
     rss0 = _rss_bytes()
     e = make_engine(cfg.engine_model(1), initial_state(cfg, seed=1), threads=threads)
     soft_start(e, cfg.integrator.dt, 0.1, 300)
@@ -70,6 +79,7 @@ def time_engine(
     th = e.thermo()
     return {
         "case": case,
+        "precision": precision,
         "threads": threads,
         "N": n,
         "steps": steps,
@@ -175,8 +185,10 @@ def run_bench(
     sizes: bool,
     console: Any,
     capsule: bool = False,
+    precisions: tuple[str, ...] = ("double",),
 ) -> int:
-    """Prints a table of ns per particle-step and ratios to LAMMPS; returns an exit code."""
+    """Prints a table of ns per particle-step and ratios to LAMMPS; returns an exit code.
+    Each case runs once per pair precision in ``precisions``."""
     rows = []
     if lammps and lammps_runner() is None:
         # said on screen and in what the command prints, never dropped in silence
@@ -191,14 +203,14 @@ def run_bench(
         if ref is not None and "error" in ref:
             console.print(f"LAMMPS failed: {ref['error']}")
             ref = None
-        for case in ("dpd", "fdpd", "fdpd-walls"):
-            r = time_engine(case, t, steps)
+        for case, precision in [(c, p) for c in ("dpd", "fdpd", "fdpd-walls") for p in precisions]:
+            r = time_engine(case, t, steps, precision=precision)
             if ref:
                 r["lammps_ns"] = ref["ns_per_particle_step"]
                 r["speedup_vs_lammps_dpd"] = ref["ns_per_particle_step"] / r["ns_per_particle_step"]
             rows.append(r)
             console.print(
-                f"mechanopore case={case} threads={t} N={r['N']} "
+                f"mechanopore case={case} precision={precision} threads={t} N={r['N']} "
                 f"ns_per_particle_step={r['ns_per_particle_step']:.1f}"
                 + (
                     f" lammps_dpd_ns={r['lammps_ns']:.1f} speedup={r['speedup_vs_lammps_dpd']:.2f}x"
@@ -251,23 +263,33 @@ def target_lines(
     def verdict(ok: bool) -> str:
         return "met" if ok else "NOT met"
 
+    def label(case: str, precision: str) -> str:
+        # the default precision keeps the plain case name
+        return case if precision == "double" else f"{case} ({precision})"
+
     out = []
     for case, want in SPEEDUP_TARGETS:
         for r in rows:
             if r.get("case") == case and "speedup_vs_lammps_dpd" in r:
                 got = r["speedup_vs_lammps_dpd"]
                 out.append(
-                    f"target {case} >= {want:g}x LAMMPS on {r['threads']} thread(s): "
-                    f"{got:.2f}x, {verdict(got >= want)}"
+                    f"target {label(case, r.get('precision', 'double'))} >= {want:g}x LAMMPS on "
+                    f"{r['threads']} thread(s): {got:.2f}x, {verdict(got >= want)}"
                 )
+    precisions = list(dict.fromkeys(r.get("precision", "double") for r in rows))
     for case in ("dpd", "fdpd-walls"):
-        by_t = {r.get("threads"): r["ns_per_particle_step"] for r in rows if r.get("case") == case}
-        if 1 in by_t and 2 in by_t:
-            got = by_t[1] / by_t[2]
-            out.append(
-                f"target {case} 2 threads >= {THREADS_TARGET:g}x 1 thread: {got:.2f}x, "
-                f"{verdict(got >= THREADS_TARGET)} (on an idle machine)"
-            )
+        for precision in precisions:
+            by_t = {
+                r.get("threads"): r["ns_per_particle_step"]
+                for r in rows
+                if r.get("case") == case and r.get("precision", "double") == precision
+            }
+            if 1 in by_t and 2 in by_t:
+                got = by_t[1] / by_t[2]
+                out.append(
+                    f"target {label(case, precision)} 2 threads >= {THREADS_TARGET:g}x 1 thread: "
+                    f"{got:.2f}x, {verdict(got >= THREADS_TARGET)} (on an idle machine)"
+                )
     for r in capsule_rows:
         if r["case"] == "capsule-permeable" and r["threads"] == 1:
             got = r["ns_per_particle_step"]

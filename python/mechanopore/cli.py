@@ -514,11 +514,26 @@ def bench(
     capsule: bool = typer.Option(
         False, "--capsule", help="Also a W = 12 capsule transit step per membrane."
     ),
+    precision: str = typer.Option(
+        "double",
+        "--precision",
+        help="Comma-separated pair precisions to time each case in (double, mixed).",
+    ),
 ) -> None:
     """Time the engine (ns per particle-step) beside LAMMPS on the same 2D DPD fluid."""
     from mechanopore.bench import run_bench
 
-    code = run_bench([int(t) for t in threads.split(",")], steps, lammps, sizes, out, capsule)
+    precisions = tuple(p.strip() for p in precision.split(",") if p.strip())
+    bad = [p for p in precisions if p not in ("double", "mixed")]
+    if bad or not precisions:
+        raise _fail(
+            f"[bold red]error[/]: --precision: each of {escape(precision)!r} must be "
+            "double or mixed",
+            2,
+        )
+    code = run_bench(
+        [int(t) for t in threads.split(",")], steps, lammps, sizes, out, capsule, precisions
+    )
     raise typer.Exit(code)
 
 

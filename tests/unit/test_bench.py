@@ -39,3 +39,45 @@ def test_targets_are_judged_from_the_measured_rows():
     assert "target <= 200 B per particle at N = 997500: 184 B, met" in lines
     # nothing is said of what was not measured (no LAMMPS row for fdpd-walls, one thread count)
     assert not any("fdpd-walls >= 5x" in line or "fdpd-walls 2 threads" in line for line in lines)
+
+
+def test_each_precision_is_timed_and_judged_apart(monkeypatch, tmp_path):
+    """``--precision double,mixed``: every case runs in both, and a mixed row's target line says
+    its precision (the double rows keep the plain case name)."""
+    from rich.console import Console
+
+    from mechanopore import bench
+
+    calls = []
+
+    def fake(case, threads, steps, lx=300.0, ly=40.0, precision="double"):
+        calls.append((case, precision))
+        return {
+            "case": case,
+            "precision": precision,
+            "threads": threads,
+            "N": 1,
+            "ns_per_particle_step": 1.0,
+        }
+
+    monkeypatch.setattr(bench, "time_engine", fake)
+    console = Console(file=(tmp_path / "out.txt").open("w"), width=200)
+    assert bench.run_bench([1], 10, False, False, console, precisions=("double", "mixed")) == 0
+    console.file.close()
+    assert calls == [(c, p) for c in ("dpd", "fdpd", "fdpd-walls") for p in ("double", "mixed")]
+    assert "case=fdpd precision=mixed" in (tmp_path / "out.txt").read_text()
+    rows = [
+        {
+            "case": "dpd",
+            "precision": p,
+            "threads": t,
+            "ns_per_particle_step": ns,
+            "speedup_vs_lammps_dpd": 27.0 / ns,
+        }
+        for p, t, ns in (("double", 1, 30.0), ("mixed", 1, 27.0), ("double", 2, 20.0))
+    ]
+    lines = bench.target_lines(rows, [], [])
+    assert "target dpd >= 8x LAMMPS on 1 thread(s): 0.90x, NOT met" in lines
+    assert "target dpd (mixed) >= 8x LAMMPS on 1 thread(s): 1.00x, NOT met" in lines
+    assert any(line.startswith("target dpd 2 threads >= 1.8x 1 thread: 1.50x") for line in lines)
+    assert not any("(mixed) 2 threads" in line for line in lines)

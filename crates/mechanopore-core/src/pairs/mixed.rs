@@ -295,9 +295,10 @@ fn lane_noise(env: &PairEnv, b: &PairBatch, l: usize) -> (f32, f32) {
     unit_pair(env.noise, w[0], w[1])
 }
 
-/// Lane `l` on the scalar path (also the reference for the SIMD paths).
+/// Lane `l` on the scalar path (also the reference for the SIMD paths), with the f32
+/// parameters `p` of its kind pair.
 #[inline(always)]
-fn lane<const T: bool>(env: &PairEnv, b: &PairBatch, o: &mut PairOut, l: usize) {
+fn lane<const T: bool>(env: &PairEnv, b: &PairBatch, o: &mut PairOut, l: usize, p: &Params<f32>) {
     let (xi1, xi2) = lane_noise(env, b, l);
     let x = In {
         dx: b.dx[l] as f32,
@@ -309,7 +310,7 @@ fn lane<const T: bool>(env: &PairEnv, b: &PairBatch, o: &mut PairOut, l: usize) 
         xi2,
     };
     // SAFETY: `f32` lanes execute no special instructions.
-    let f = unsafe { kernel::<f32, T>(&Params::of(&env.params[b.kp[l] as usize]), &x) };
+    let f = unsafe { kernel::<f32, T>(p, &x) };
     o.fx[l] = f.fx as f64;
     o.fy[l] = f.fy as f64;
     o.tq[l] = f.tq as f64;
@@ -318,8 +319,17 @@ fn lane<const T: bool>(env: &PairEnv, b: &PairBatch, o: &mut PairOut, l: usize) 
 
 /// The scalar mixed path: lanes `0..b.n`.
 pub(super) fn evaluate_scalar<const T: bool>(env: &PairEnv, b: &PairBatch, o: &mut PairOut) {
+    // the f32 parameters are rounded again only where the kind pair changes
+    let mut kp = u32::MAX;
+    // SAFETY: `f32` lanes execute no special instructions.
+    let mut p = unsafe { Params::<f32>::of(&env.params[0]) };
     for l in 0..b.n {
-        lane::<T>(env, b, o, l);
+        if b.kp[l] != kp {
+            kp = b.kp[l];
+            // SAFETY: as above.
+            p = unsafe { Params::of(&env.params[kp as usize]) };
+        }
+        lane::<T>(env, b, o, l, &p);
     }
 }
 
