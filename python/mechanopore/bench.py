@@ -8,7 +8,7 @@ System (the LAMMPS deck in ``shared/bench/lammps``): 300 × 40 rc, ρ = 3 (N = 3
 - ``fdpd-walls``: full FDPD in the paper's straight channel (walls y = 0, 40), f = 0.06.
 
 ``--precision double,mixed`` times each case with the pair kernel in each precision
-(``integrator.pair_precision``; physics.md §3.3), back to back on the same system.
+(``integrator.pair_precision``; physics.md §3.1), back to back on the same system.
 
 ``--capsule`` adds a capsule transit step: the paper's W = 12 constriction, f = 0.06, the capsule
 inserted in the relaxed fluid at (35, 20), with the paper's permeable ring, the impermeable

@@ -422,7 +422,7 @@ class IntegratorConfig(_Section):
         "double",
         description=(
             "[C] arithmetic of the particle-pair kernel: 'double' (f64) or 'mixed' (f32 kernel, "
-            "forces summed and particles integrated in f64; physics.md §3.3). Both are bitwise "
+            "forces summed and particles integrated in f64; physics.md §3.1). Both are bitwise "
             "reproducible; double stays the default pending the long validation."
         ),
     )

@@ -1,4 +1,4 @@
-"""Mixed and double pair precision give the same statistics (issue 11, §4; physics.md §3.3).
+"""Mixed and double pair precision give the same statistics (issue 11, §4; physics.md §3.1).
 
 The periodic 20×20 box at ρ = 3 of T-06 (paper parameters, uniform noise), run once with
 ``integrator.pair_precision = "double"`` and once with ``"mixed"`` from the same start: the

@@ -34,7 +34,7 @@ pub enum LateralWeight {
     Double,
 }
 
-/// The arithmetic of the grid pair kernel (`pairs/`, physics.md §3.3).
+/// The arithmetic of the grid pair kernel (`pairs/`, physics.md §3.1).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum PairPrecision {

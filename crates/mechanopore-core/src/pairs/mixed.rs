@@ -1,4 +1,4 @@
-//! The mixed-precision pair kernel (`integrator.pair_precision = "mixed"`, physics.md §3.3):
+//! The mixed-precision pair kernel (`integrator.pair_precision = "mixed"`, physics.md §3.1):
 //! the kernel of [`crate::forces::fdpd_pair`] in f32, written once ([`kernel`]) over a lane type
 //! ([`Lanes`]) that is `f32` on the scalar path, `__m256` (8 lanes) on the AVX2 path and
 //! `__m512` (16 lanes) on the AVX-512 path.
