@@ -49,6 +49,7 @@ from pydantic import (
 from mechanopore import geometry
 
 __all__ = [
+    "HASH_NEUTRAL",
     "ChannelConfig",
     "ConfigError",
     "FlowConfig",
@@ -60,6 +61,7 @@ __all__ = [
     "WallConfig",
     "WallPolylineConfig",
     "dump_config",
+    "hash_view",
     "load_config",
     "parse_config",
 ]
@@ -1012,11 +1014,29 @@ def load_config(path: str | os.PathLike) -> RunConfig:
     return parse_config(data, source=path)
 
 
+#: Fields added after finished runs and caches first stored hashes of the configuration, each
+#: with the value that reproduces the bits of before it existed. At that value a field is left
+#: out of every stored hash (:func:`hash_view`), so adding it neither orphans a cache nor makes a
+#: study or sweep folder refuse its finished rows; any other value is hashed as usual.
+HASH_NEUTRAL: dict[tuple[str, str], Any] = {("integrator", "pair_precision"): "double"}
+
+
+def hash_view(data: Mapping[str, Any], section: str | None = None) -> dict[str, Any]:
+    """A configuration dump (``model_dump(by_alias=True)``; or one ``section``'s dump) as the
+    hashes see it: without the :data:`HASH_NEUTRAL` fields that hold their neutral value."""
+    out = {k: (dict(v) if isinstance(v, Mapping) else v) for k, v in data.items()}
+    for (sec, key), neutral in HASH_NEUTRAL.items():
+        target = out if section == sec else out.get(sec) if section is None else None
+        if isinstance(target, dict) and key in target and target[key] == neutral:
+            del target[key]
+    return out
+
+
 def run_identity(cfg: RunConfig) -> str:
     """What makes two runs the same run: the resolved configuration, seed included, without
     ``run.threads`` (the engine gives bitwise the same trajectory on any thread count). Used to
     resume a run folder only with its own configuration and to reuse a finished run."""
-    data = cfg.model_dump(mode="json", by_alias=True)
+    data = hash_view(cfg.model_dump(mode="json", by_alias=True))
     data["run"].pop("threads", None)
     return json.dumps(data, sort_keys=True)
 

@@ -458,3 +458,30 @@ def test_skin_must_be_finite_and_positive(skin):
     with pytest.raises(ConfigError) as info:
         parse_config({"run": {"skin": skin}})
     assert "run.skin" in str(info.value)
+
+
+def test_the_stored_hashes_do_not_move_when_a_neutral_field_is_added():
+    """Finished rows and caches are found by hashes of the configuration. A field added with a
+    default that reproduces the bits of before (config.HASH_NEUTRAL) must not move them, or every
+    study and sweep folder would refuse its finished runs and every cache would be recomputed.
+    Pinned: the W = 12 transit's keys as they were before `integrator.pair_precision` existed
+    (they move, rightly, with TRAJECTORY_VERSION or with any change of the physics)."""
+    from mechanopore import _core
+    from mechanopore.protocols.transit import flow_cache_key, quiescent_cache_key
+    from mechanopore.studies.rows import config_hash
+
+    data = {"channel": {"kind": "constriction", "constriction_width": 12.0}}
+    cfg = parse_config(data | {"capsule": {"enabled": True}})
+    keys = (
+        flow_cache_key(cfg),
+        quiescent_cache_key(cfg),
+        config_hash(cfg.model_dump(mode="json", by_alias=True)),
+    )
+    if _core.TRAJECTORY_VERSION == 3:
+        assert keys == ("741075fa286928c9", "288b7b23890d0310", "d3072aa46c4aaeae")
+    # a value that is not the neutral one is hashed
+    mixed = parse_config(
+        data | {"capsule": {"enabled": True}, "integrator": {"pair_precision": "mixed"}}
+    )
+    assert flow_cache_key(mixed) != keys[0] and quiescent_cache_key(mixed) != keys[1]
+    assert config_hash(mixed.model_dump(mode="json", by_alias=True)) != keys[2]

@@ -43,6 +43,7 @@ from mechanopore.analysis.fields import field_means
 from mechanopore.config import (
     RunConfig,
     dump_config,
+    hash_view,
     load_config,
     parse_config,
     run_identity,
@@ -159,7 +160,7 @@ def quiescent_cache_key(cfg: RunConfig) -> str:
         {
             "system": cfg.system.model_dump(),
             "fluid": cfg.fluid.model_dump(),
-            "integrator": cfg.integrator.model_dump(by_alias=True),
+            "integrator": hash_view(cfg.integrator.model_dump(by_alias=True), "integrator"),
             "capsule": cfg.capsule.model_dump(exclude={"centres", "enabled"}),
             "box": box,
             "eq": p.quiescent_equilibrate,
@@ -267,7 +268,7 @@ def flow_cache_key(cfg: RunConfig) -> str:
     p = cfg.protocol
     return _hash(
         {
-            k: getattr(cfg, k).model_dump(by_alias=True)
+            k: hash_view(getattr(cfg, k).model_dump(by_alias=True), k)
             for k in ("system", "fluid", "wall", "channel", "integrator", "flow")
         }
         | {

@@ -23,6 +23,7 @@ from typing import Any
 
 import pandas as pd
 
+from mechanopore.config import hash_view
 from mechanopore.io.atomic import atomic_write_text, write_json
 from mechanopore.io.provenance import UNSTAMPED_VERSION, trajectory_version
 from mechanopore.io.results import META_COLUMNS
@@ -36,8 +37,9 @@ class StoreError(RuntimeError):
 
 def config_hash(data: Mapping[str, Any]) -> str:
     """Hash of a run's physics: its resolved configuration (``model_dump(mode="json",
-    by_alias=True)``) without ``run.threads`` and ``run.seed`` (the seed is a column of its own)."""
-    data = json.loads(json.dumps(dict(data)))
+    by_alias=True)``) without ``run.threads`` and ``run.seed`` (the seed is a column of its own),
+    as :func:`mechanopore.config.hash_view` sees it."""
+    data = hash_view(json.loads(json.dumps(dict(data))))
     data.get("run", {}).pop("threads", None)
     data.get("run", {}).pop("seed", None)
     text = json.dumps(data, sort_keys=True, separators=(",", ":"))
