@@ -16,18 +16,13 @@ import numpy as np
 import pytest
 
 from mechanopore import geometry
+from mechanopore.analysis.stats import block_mean_error
 
 BULK = {
     "channel": {"kind": "periodic", "length": 20.0, "height": 20.0},
     "flow": {"body_force": 0.0},
 }
 BLOCKS = 10
-
-
-def _mean_and_error(values: np.ndarray) -> tuple[float, float]:
-    """Mean and its standard error from the scatter of ``BLOCKS`` block means."""
-    blocks = np.array([b.mean() for b in np.array_split(values, BLOCKS)])
-    return float(values.mean()), float(blocks.std(ddof=1) / math.sqrt(BLOCKS))
 
 
 def _sample(make_engine, precision: str) -> dict[str, tuple[float, float]]:
@@ -38,7 +33,7 @@ def _sample(make_engine, precision: str) -> dict[str, tuple[float, float]]:
         soft_steps=2000,
         eq_steps=2000,
     )
-    area = geometry.fluid_area(cfg.channel)
+    area = geometry.fluid_area(cfg.channel.to_geometry())
     rows = []
     for _ in range(2000):
         e.run(20)
@@ -51,7 +46,7 @@ def _sample(make_engine, precision: str) -> dict[str, tuple[float, float]]:
             )
         )
     a = np.array(rows)
-    return {k: _mean_and_error(a[:, i]) for i, k in enumerate(("kbt", "kbt_rot", "p"))}
+    return {k: block_mean_error(a[:, i], BLOCKS) for i, k in enumerate(("kbt", "kbt_rot", "p"))}
 
 
 @pytest.fixture(scope="module")

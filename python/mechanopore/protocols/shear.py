@@ -39,6 +39,7 @@ import gsd.hoomd
 import numpy as np
 
 from mechanopore.analysis import rheology, stokes
+from mechanopore.analysis.stats import block_means
 from mechanopore.config import RunConfig, load_config, parse_config
 from mechanopore.io.atomic import atomic_write_text
 from mechanopore.simulation import Simulation
@@ -160,11 +161,6 @@ def capsule_rings(path: str | Path, first_step: int) -> tuple[np.ndarray, np.nda
     return np.array(steps), np.array(rings)
 
 
-def _blocks(values: np.ndarray, n: int = 5) -> tuple[np.ndarray, int]:
-    parts = np.array_split(values, max(1, min(n, len(values))), axis=0)
-    return np.array([p.mean(axis=0) for p in parts]), len(parts)
-
-
 @dataclass
 class FluidShear:
     """The capsule-free sheared channel: bulk rate over the middle half of the gap, the walls'
@@ -244,7 +240,7 @@ def measure_shear(folder: str | Path, setup: ShearSetup) -> ShearMeasurement:
         areas.append(stokes._area(ring))
     dv = np.array(dv)
     mean = dv.mean(axis=0)
-    blocks, nb = _blocks(dv)
+    blocks, nb = block_means(dv)
     d_blocks = np.hypot(blocks[:, 0], blocks[:, 1])
     a_blocks = 0.5 * np.degrees(np.arctan2(blocks[:, 1], blocks[:, 0]))
 
