@@ -843,3 +843,12 @@ def test_best_point_respects_the_strain_limit():
     assert per_force["flow.body_force"].tolist() == [0.04, 0.06]
     assert per_force[WIDTH].tolist() == [12.0, 14.0]
     assert best_point(two, WIDTH, 0.25).point == {WIDTH: 12.0, "flow.body_force": 0.04}
+
+
+def test_an_incomplete_row_counts_as_not_finished():
+    """An "incomplete" row (a transit at its step limit) enters no statistic and is counted in
+    n_failed, as when the executor still called it failed."""
+    raw = _known_table()
+    raw.loc[5, "status"] = "incomplete"
+    agg = aggregate(raw)
+    assert agg["n_failed"].tolist() == [0, 1, 0] and agg["n_complete"].tolist() == [3, 2, 1]

@@ -158,7 +158,8 @@ def aggregate(
 
     Only rows with ``status == "complete"`` enter the statistics (a table without a ``status``
     column counts every row). Columns ``n_runs``, ``n_complete``, ``n_failed`` count the rows
-    of each point; ``note`` flags points with one complete seed ("1 seed: no CI") or none.
+    of each point (``n_failed``: failed or incomplete); ``note`` flags points with one complete
+    seed ("1 seed: no CI") or none.
     Points keep the order in which they first appear. ``DataFrame.attrs`` records the
     parameters, metrics and confidence level.
 
@@ -188,7 +189,9 @@ def aggregate(
         done = group.loc[st == "complete"]
         rec["n_runs"] = len(group)
         rec["n_complete"] = len(done)
-        rec["n_failed"] = int((st == "failed").sum())
+        # an incomplete run (a transit that reached its step limit) did not finish: counted
+        # with the failed ones, as before the executor kept "incomplete" apart
+        rec["n_failed"] = int(st.isin(("failed", "incomplete")).sum())
         if len(done) == 0:
             rec["note"] = "no complete runs"
         elif len(done) == 1:
@@ -747,6 +750,7 @@ def build_sweep_report(
         [
             "runs",
             f"{complete} complete, {statuses.get('failed', 0)} failed, "
+            f"{statuses.get('incomplete', 0)} incomplete, "
             f"{statuses.get('interrupted', 0)} interrupted, "
             f"{max(n_runs - len(raw), 0)} not run, of {n_runs}",
         ],
