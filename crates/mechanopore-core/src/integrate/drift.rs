@@ -95,6 +95,13 @@ impl Drift<'_> {
                     let mut nx = *x + ddx;
                     let mut ny = *y + ddy;
                     let mut mirrored = false;
+                    // the wall cell of the drifted position, reused by the fluid-region test
+                    // below when neither the mirror nor the wrap moved the particle
+                    let cell = if has_walls || !periodic_y {
+                        walls.cell_of(nx, ny)
+                    } else {
+                        0
+                    };
                     if has_walls {
                         let reversed = Reversed {
                             vx: &mut *vx,
@@ -104,7 +111,7 @@ impl Drift<'_> {
                             fy: &mut *fy,
                             torque: &mut *tq,
                         };
-                        match walls.cross(wall_velocity, nx, ny, reversed) {
+                        match walls.cross_in(cell, wall_velocity, nx, ny, reversed) {
                             Crossing::Fluid => {}
                             Crossing::Mirrored(mx, my) => {
                                 (nx, ny) = (mx, my);
@@ -127,10 +134,13 @@ impl Drift<'_> {
                             }
                         }
                     }
-                    let (nx, ny) = domain.shift_back(nx, ny);
+                    let (sx, sy) = domain.shift_back(nx, ny);
+                    let moved =
+                        mirrored || sx.to_bits() != nx.to_bits() || sy.to_bits() != ny.to_bits();
+                    let (nx, ny) = (sx, sy);
                     if !periodic_y
                         && (!(-1.0..=ly + 1.0).contains(&ny)
-                            || walls.is_solid(walls.cell_of(nx, ny)))
+                            || walls.is_solid(if moved { walls.cell_of(nx, ny) } else { cell }))
                     {
                         return (
                             crossed,

@@ -30,9 +30,23 @@ pub(crate) struct Reversed<'a> {
 impl Walls {
     /// The crossing rule on the drifted position (x, y): `velocity` is each polyline's velocity.
     #[inline(always)]
+    #[cfg_attr(not(test), allow(dead_code))]
     pub(crate) fn cross(&self, velocity: &[[f64; 2]], x: f64, y: f64, p: Reversed) -> Crossing {
+        self.cross_in(self.cell_of(x, y), velocity, x, y, p)
+    }
+
+    /// [`Walls::cross`] with the position's cell given (`cell` = `cell_of(x, y)`).
+    #[inline(always)]
+    pub(crate) fn cross_in(
+        &self,
+        cell: usize,
+        velocity: &[[f64; 2]],
+        x: f64,
+        y: f64,
+        p: Reversed,
+    ) -> Crossing {
         let mut deepest: Option<(f64, f64, f64, u32)> = None;
-        self.for_each_nearest(x, y, |near| {
+        self.for_each_nearest_in(cell, x, y, |near| {
             if near.signed < 0.0 && deepest.is_none_or(|d| near.signed < d.0) {
                 deepest = Some((near.signed, near.wx, near.wy, near.polyline));
             }

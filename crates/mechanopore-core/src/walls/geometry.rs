@@ -251,8 +251,13 @@ impl Walls {
     /// Calls `f` with the nearest point of every polyline that has a segment within reach of the
     /// point's cell (the globally nearest point of that polyline whenever it is within reach).
     #[inline(always)]
-    pub fn for_each_nearest(&self, px: f64, py: f64, mut f: impl FnMut(Nearest)) {
-        let cell = self.cell_of(px, py);
+    pub fn for_each_nearest(&self, px: f64, py: f64, f: impl FnMut(Nearest)) {
+        self.for_each_nearest_in(self.cell_of(px, py), px, py, f);
+    }
+
+    /// [`Walls::for_each_nearest`] with the point's cell given (`cell` = `cell_of(px, py)`).
+    #[inline(always)]
+    pub fn for_each_nearest_in(&self, cell: usize, px: f64, py: f64, mut f: impl FnMut(Nearest)) {
         let (lo, hi) = (
             self.cand_start[cell] as usize,
             self.cand_start[cell + 1] as usize,
