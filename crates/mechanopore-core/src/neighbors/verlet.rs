@@ -33,7 +33,12 @@
 //! forces `pairs` evaluates (SIMD where the CPU has AVX2). The AVX2 candidate scan gathers four
 //! listed j at a time and computes the same dx, dy, r² with the same IEEE operations as the
 //! scalar loop, and pushes the accepted lanes in list order, so both paths make the same
-//! batches and trajectories do not depend on the CPU.
+//! batches and trajectories do not depend on the CPU. On the AVX-512 path (`SimdPath::Avx512`)
+//! the scan takes eight listed j at a time and also fills the batch's identifiers, velocity
+//! differences and mean spins for the accepted lanes (gathers, the flush's operations lane by
+//! lane), so that the flush only looks up the kind pairs; its batches hold the same pairs in
+//! the same order, flushed at other places, which changes no sum (each force slot still
+//! receives its terms in list order, and a pair's result does not depend on its lane).
 
 use super::cells::{CellList, Grid};
 use super::work::{ForcePtrs, Work, LANES};
@@ -63,8 +68,8 @@ pub(crate) struct PairSetup<'a> {
 }
 
 /// The list of one strip: particles `i0..i1`; the neighbours of i are
-/// `j[start[i − i0] .. start[i − i0 + 1]]`. `j` carries `LANES` padding entries (index 0) so
-/// that the vector scan may load whole registers past the end (those lanes are masked off).
+/// `j[start[i − i0] .. start[i − i0 + 1]]`. `j` carries `PAD` padding entries (index 0) so
+/// that the vector scans may load whole registers past the end (those lanes are masked off).
 #[derive(Debug, Clone, Default)]
 struct StripList {
     i0: usize,
@@ -72,6 +77,9 @@ struct StripList {
     start: Vec<u32>,
     j: Vec<u32>,
 }
+
+/// Padding entries after a strip's neighbours: one register of the AVX-512 scan (8 indices).
+const PAD: usize = 8;
 
 /// The neighbour list, its cells and its rebuild rule.
 pub(crate) struct VerletList {
@@ -190,7 +198,7 @@ impl VerletList {
         let r2 = self.r_list * self.r_list;
         let (i0, i1) = (cs[c0 * g.ncy] as usize, cs[c1 * g.ncy] as usize);
         let mut start = Vec::with_capacity(i1 - i0 + 1);
-        let mut j = Vec::with_capacity(10 * (i1 - i0) + LANES);
+        let mut j = Vec::with_capacity(10 * (i1 - i0) + PAD);
         for cx in c0..c1 {
             let (cxn, sxn) = if cx + 1 == g.ncx {
                 (0, box_x)
@@ -236,7 +244,7 @@ impl VerletList {
         }
         start.push(j.len() as u32);
         debug_assert_eq!(start.len(), i1 - i0 + 1);
-        j.extend([0; LANES]);
+        j.extend([0; PAD]);
         StripList { i0, i1, start, j }
     }
 }
@@ -364,6 +372,8 @@ struct PairCtx<'a> {
     noise: Noise,
     precision: PairPrecision,
     simd: bool,
+    /// Whether the AVX-512 scan runs (it also prepares the batch's velocities and identifiers).
+    avx512: bool,
 }
 
 struct Batch {
@@ -409,6 +419,7 @@ impl VerletList {
             noise: s.noise,
             precision: s.precision,
             simd: s.simd && pairs::have_avx2(),
+            avx512: s.simd && pairs::simd_path() == pairs::SimdPath::Avx512,
         };
         let transverse = s.transverse;
         let strips = &self.strips;
@@ -425,15 +436,28 @@ impl VerletList {
 
 impl<'a> PairCtx<'a> {
     /// Evaluates the batched pairs (noise and kernel in `pairs`, SIMD where allowed), then the
-    /// scatter in lane order.
+    /// scatter in lane order. Without `P` it first fills the batch's identifiers, kind pairs,
+    /// velocity differences and mean spins from `i`, `j`; with `P` (the AVX-512 scan filled all
+    /// but the kind pairs, with the same operations) only the kind pairs.
     #[inline(always)]
-    fn flush<const T: bool>(&self, b: &mut Batch, out: &ForcePtrs, virial: &mut f64) {
+    fn flush<const T: bool, const P: bool>(
+        &self,
+        b: &mut Batch,
+        out: &ForcePtrs,
+        virial: &mut f64,
+    ) {
         let w = self.w;
         let n = b.p.n.min(BATCH);
         let (id, kind, vx, vy, spin) = (self.id, self.kind, &w.vx[..], &w.vy[..], &w.spin[..]);
         let len = id.len();
         assert!(kind.len() == len && vx.len() == len && vy.len() == len && spin.len() == len);
-        for l in 0..n {
+        if P && self.nk > 1 {
+            for l in 0..n {
+                let (i, j) = (b.i[l] as usize, b.j[l] as usize);
+                b.p.kp[l] = (kind[i] as usize * self.nk + kind[j] as usize) as u32;
+            }
+        }
+        for l in 0..if P { 0 } else { n } {
             let (i, j) = (b.i[l] as usize, b.j[l] as usize);
             debug_assert!(i < len && j < len);
             // SAFETY: the list holds indices below the particle count only (it is built from the
@@ -509,12 +533,17 @@ impl<'a> PairCtx<'a> {
         b.p.r2[l] = r2;
         b.p.n += (r2 < self.r2_max && r2 > 0.0) as usize;
         if b.p.n == BATCH {
-            self.flush::<T>(b, out, virial);
+            self.flush::<T, false>(b, out, virial);
         }
     }
 
     /// All listed pairs of a strip, in list order; returns Σ r·F^C.
     fn strip<const T: bool>(&self, l: &StripList, out: &ForcePtrs) -> f64 {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx512 {
+            // SAFETY: avx512 is set only when the CPU has AVX-512F.
+            return unsafe { self.strip_avx512::<T>(l, out) };
+        }
         #[cfg(target_arch = "x86_64")]
         if self.simd {
             // SAFETY: simd is set only when the CPU has AVX2.
@@ -543,7 +572,7 @@ impl<'a> PairCtx<'a> {
                 self.push::<T>(&mut b, out, &mut virial, i, j, dx, dy);
             }
         }
-        self.flush::<T>(&mut b, out, &mut virial);
+        self.flush::<T, false>(&mut b, out, &mut virial);
         virial
     }
 
@@ -561,11 +590,11 @@ impl<'a> PairCtx<'a> {
         for i in l.i0..l.i1 {
             let (a, e) = (l.start[i - l.i0] as usize, l.start[i - l.i0 + 1] as usize);
             if a < e {
-                // SAFETY: `j` holds LANES padding entries past e, all valid indices.
+                // SAFETY: `j` holds PAD padding entries past e, all valid indices.
                 self.scan_avx2::<T>(&mut b, out, &mut virial, i, &l.j, a, e);
             }
         }
-        self.flush::<T>(&mut b, out, &mut virial);
+        self.flush::<T, false>(&mut b, out, &mut virial);
         virial
     }
 
@@ -607,7 +636,7 @@ impl<'a> PairCtx<'a> {
         };
         let mut k = a;
         while k < e {
-            // SAFETY: k < e and js holds LANES entries past e, every one a valid index < n.
+            // SAFETY: k < e and js holds PAD >= LANES entries past e, every one a valid index.
             let jv = _mm_loadu_si128(js.as_ptr().add(k) as *const __m128i);
             let xj = _mm256_i32gather_pd::<8>(px, jv);
             let yj = _mm256_i32gather_pd::<8>(py, jv);
@@ -654,9 +683,148 @@ impl<'a> PairCtx<'a> {
             _mm_storeu_si128(b.i.as_mut_ptr().add(l) as *mut __m128i, iv);
             b.p.n = l + bits.count_ones() as usize;
             if b.p.n > BATCH - LANES {
-                self.flush::<T>(b, out, virial);
+                self.flush::<T, false>(b, out, virial);
             }
             k += LANES;
+        }
+    }
+}
+
+impl PairCtx<'_> {
+    /// `strip` with the AVX-512 scan (`scan_avx512`), which also prepares the batch.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn strip_avx512<const T: bool>(&self, l: &StripList, out: &ForcePtrs) -> f64 {
+        let mut virial = 0.0;
+        let mut b = Batch {
+            i: [0; BATCH],
+            j: [0; BATCH],
+            p: PairBatch::default(),
+            out: PairOut::default(),
+        };
+        let len = self.x.len();
+        assert!(self.y.len() == len && self.id.len() == len);
+        assert!(self.w.vx.len() == len && self.w.vy.len() == len && self.w.spin.len() == len);
+        for i in l.i0..l.i1 {
+            let (a, e) = (l.start[i - l.i0] as usize, l.start[i - l.i0 + 1] as usize);
+            if a < e {
+                // SAFETY: `j` holds PAD padding entries past e, all valid indices.
+                self.scan_avx512::<T>(&mut b, out, &mut virial, i, &l.j, a, e);
+            }
+        }
+        self.flush::<T, true>(&mut b, out, &mut virial);
+        virial
+    }
+
+    /// The neighbours `js[a..e]` of i eight at a time: dx, dy (minimum image by compare and
+    /// masked add or subtract, the scalar `image`), r² and the acceptance per lane as the scalar
+    /// loop; for the accepted lanes also the identifiers (min, max), ṽ_i − ṽ_j and
+    /// ½ (ω̃_i + ω̃_j), the scalar flush's operations. The accepted lanes are compressed to the
+    /// batch in list order, so the batch holds exactly the scalar path's pairs and values (its
+    /// flushes fall elsewhere, which changes no sum: every slot still receives its terms in
+    /// list order).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    #[inline]
+    #[allow(clippy::too_many_arguments)]
+    unsafe fn scan_avx512<const T: bool>(
+        &self,
+        b: &mut Batch,
+        out: &ForcePtrs,
+        virial: &mut f64,
+        i: usize,
+        js: &[u32],
+        a: usize,
+        e: usize,
+    ) {
+        use std::arch::x86_64::*;
+        const L: usize = 8;
+        let w = self.w;
+        let (xi, yi) = (_mm512_set1_pd(self.x[i]), _mm512_set1_pd(self.y[i]));
+        let (vxi, vyi, wi) = (
+            _mm512_set1_pd(w.vx[i]),
+            _mm512_set1_pd(w.vy[i]),
+            _mm512_set1_pd(w.spin[i]),
+        );
+        let idi = _mm512_set1_epi32(self.id[i] as i32);
+        let (lx, hx, nhx) = (
+            _mm512_set1_pd(self.lx),
+            _mm512_set1_pd(0.5 * self.lx),
+            _mm512_set1_pd(-0.5 * self.lx),
+        );
+        let (ly, hy, nhy) = (
+            _mm512_set1_pd(self.ly),
+            _mm512_set1_pd(0.5 * self.ly),
+            _mm512_set1_pd(-0.5 * self.ly),
+        );
+        let r2max = _mm512_set1_pd(self.r2_max);
+        let (zero, half) = (_mm512_setzero_pd(), _mm512_set1_pd(0.5));
+        let (px, py) = (self.x.as_ptr(), self.y.as_ptr());
+        let (pvx, pvy, pw) = (w.vx.as_ptr(), w.vy.as_ptr(), w.spin.as_ptr());
+        let pid = self.id.as_ptr() as *const i32;
+        let iv = _mm256_set1_epi32(i as i32);
+        // the scalar `image`: d − l where d > h, d + l where d < −h (exclusive), else d
+        let img = |d: __m512d, l: __m512d, h: __m512d, nh: __m512d| {
+            let hi = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(d, h);
+            let lo = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(d, nh);
+            let r = _mm512_mask_add_pd(d, lo, d, l);
+            _mm512_mask_sub_pd(r, hi, d, l)
+        };
+        let mut k = a;
+        while k < e {
+            // SAFETY: k < e and js holds PAD = L entries past e, every one a valid index < len
+            // (asserted in `strip_avx512`); the gathers of masked-off lanes read nothing.
+            let jv = _mm256_loadu_si256(js.as_ptr().add(k) as *const __m256i);
+            let xj = _mm512_i32gather_pd::<8>(jv, px);
+            let yj = _mm512_i32gather_pd::<8>(jv, py);
+            let dx = img(_mm512_sub_pd(xi, xj), lx, hx, nhx);
+            let dy = _mm512_sub_pd(yi, yj);
+            let dy = if self.periodic_y {
+                img(dy, ly, hy, nhy)
+            } else {
+                dy
+            };
+            let r2 = _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy));
+            let left = e - k;
+            let tail: __mmask8 = if left >= L { 0xFF } else { (1u8 << left) - 1 };
+            let ok = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(r2, r2max)
+                & _mm512_cmp_pd_mask::<_CMP_GT_OQ>(r2, zero)
+                & tail;
+            if ok != 0 {
+                let vxj = _mm512_mask_i32gather_pd::<8>(zero, ok, jv, pvx);
+                let vyj = _mm512_mask_i32gather_pd::<8>(zero, ok, jv, pvy);
+                let wj = _mm512_mask_i32gather_pd::<8>(zero, ok, jv, pw);
+                let jw = _mm512_zextsi256_si512(jv);
+                let idj = _mm512_mask_i32gather_epi32::<4>(idi, ok as __mmask16, jw, pid);
+                let dvx = _mm512_sub_pd(vxi, vxj);
+                let dvy = _mm512_sub_pd(vyi, vyj);
+                let wbar = _mm512_mul_pd(half, _mm512_add_pd(wi, wj));
+                let l = b.p.n;
+                // SAFETY: l + L <= BATCH (the flush below keeps it so); the stores stay in the
+                // arrays.
+                let st = |dst: *mut f64, v: __m512d| {
+                    _mm512_storeu_pd(dst, _mm512_maskz_compress_pd(ok, v));
+                };
+                let st32 = |dst: *mut u32, v: __m512i| {
+                    let c = _mm512_maskz_compress_epi32(ok as __mmask16, v);
+                    _mm256_storeu_si256(dst as *mut __m256i, _mm512_castsi512_si256(c));
+                };
+                st(b.p.dx.as_mut_ptr().add(l), dx);
+                st(b.p.dy.as_mut_ptr().add(l), dy);
+                st(b.p.r2.as_mut_ptr().add(l), r2);
+                st(b.p.dvx.as_mut_ptr().add(l), dvx);
+                st(b.p.dvy.as_mut_ptr().add(l), dvy);
+                st(b.p.wbar.as_mut_ptr().add(l), wbar);
+                st32(b.p.id_lo.as_mut_ptr().add(l), _mm512_min_epu32(idi, idj));
+                st32(b.p.id_hi.as_mut_ptr().add(l), _mm512_max_epu32(idi, idj));
+                st32(b.j.as_mut_ptr().add(l), jw);
+                _mm256_storeu_si256(b.i.as_mut_ptr().add(l) as *mut __m256i, iv);
+                b.p.n = l + ok.count_ones() as usize;
+                if b.p.n > BATCH - L {
+                    self.flush::<T, true>(b, out, virial);
+                }
+            }
+            k += L;
         }
     }
 }
