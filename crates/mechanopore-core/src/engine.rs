@@ -10,7 +10,8 @@
 //! 3. the forces at the predicted velocities (`integrate/predict.rs`): the list's pair loop
 //!    (`neighbors/verlet.rs`, evaluated by `pairs.rs` with the kernel of `forces/fdpd.rs`), the
 //!    long pairs (`neighbors/long.rs`), the membranes (`membranes/`), the walls and the body
-//!    force (`forces/wall.rs`);
+//!    force (`forces/wall.rs`; particles whose wall cell has no candidate segment, flagged by
+//!    the drift, skip the wall search unless a rebuild permuted the arrays since);
 //! 4. the second half-kick (`integrate/kick.rs`), the binned fields.
 //!
 //! Every sum is taken in an order that does not depend on the thread count (`parallel.rs`), so
@@ -33,7 +34,7 @@ use crate::neighbors::verlet::{PairSetup, VerletList};
 use crate::neighbors::work::Work;
 use crate::observe::{self, Fields, Thermo};
 use crate::oracle;
-use crate::parallel::Pool;
+use crate::parallel::{Pool, SyncPtr};
 use crate::state::State;
 use crate::walls::Walls;
 
@@ -70,6 +71,10 @@ pub struct Engine {
     bouncer: bounce::Bouncer,
     /// Reflections off impermeable membranes since this engine was built.
     bounce_stats: bounce::BounceStats,
+    /// Per particle, 1 where the wall cell of its position has no candidate segment (written
+    /// by the drift; `forces/wall.rs` skips the wall search there). Valid for the forces of a
+    /// step only if no rebuild permuted the arrays after the drift.
+    far_from_walls: Vec<u8>,
 }
 
 impl Engine {
@@ -154,6 +159,7 @@ impl Engine {
             virial: 0.0,
             fields: None,
             work: Work::default(),
+            far_from_walls: vec![0; n],
             model,
         };
         e.check_positions()?;
@@ -166,7 +172,7 @@ impl Engine {
             e.rebuild_list(false);
         }
         if recompute_forces {
-            e.compute_forces(0.0);
+            e.compute_forces(0.0, false);
             store_forces(&mut e.st, &e.work, e.model.spin);
         }
         Ok(e)
@@ -343,6 +349,8 @@ impl Engine {
         self.begin_bounce(domain);
         let wall_velocity: Vec<[f64; 2]> =
             self.model.polylines.iter().map(|p| p.velocity).collect();
+        let has_walls = !self.model.polylines.is_empty();
+        self.far_from_walls.resize(self.st.len(), 0);
         let drift = Drift {
             dt,
             half_dt2_m,
@@ -350,22 +358,33 @@ impl Engine {
             step: self.step,
             domain,
             walls: &self.walls,
-            has_walls: !self.model.polylines.is_empty(),
+            has_walls,
             wall_velocity: &wall_velocity,
             bouncer: &self.bouncer,
+            far: has_walls.then_some(SyncPtr(self.far_from_walls.as_mut_ptr())),
         };
         let candidates = drift.run(&self.pool, &mut self.st, &mut self.crossings)?;
         if self.bouncer.is_active() {
             self.resolve_bounce(&candidates);
+            // the bounce-back moved some candidates: their flags again
+            if has_walls {
+                for c in &candidates {
+                    let i = c.index as usize;
+                    let cell = self.walls.cell_of(self.st.x[i], self.st.y[i]);
+                    self.far_from_walls[i] = !self.walls.has_candidates(cell) as u8;
+                }
+            }
         }
         self.step += 1;
+        let mut flags_valid = has_walls;
         if self.step.is_multiple_of(self.model.sort_every)
             || self.list.needs_rebuild(&self.pool, &self.st, domain)
         {
             self.rebuild_list(false);
+            flags_valid = false;
         }
         let lambda_dt = self.model.lambda * dt;
-        self.compute_forces(lambda_dt);
+        self.compute_forces(lambda_dt, flags_valid);
         Kick::of(&self.model).apply(&self.pool, &mut self.st, &self.work);
         if let Some(f) = self.fields.as_mut() {
             if self.step.is_multiple_of(f.every) {
@@ -452,8 +471,9 @@ impl Engine {
     }
 
     /// Computes the predicted velocities (ṽ = v + λΔt F/m; `lambda_dt` = λΔt) and evaluates
-    /// all forces into `work.f*` (the state's order) through the current list.
-    fn compute_forces(&mut self, lambda_dt: f64) {
+    /// all forces into `work.f*` (the state's order) through the current list. `flags_valid`:
+    /// `far_from_walls` holds the flags of the current positions (the drift's, no rebuild since).
+    fn compute_forces(&mut self, lambda_dt: f64, flags_valid: bool) {
         predict(&self.pool, &self.st, &self.model, lambda_dt, &mut self.work);
         let setup = PairSetup {
             domain: Domain::of(&self.model),
@@ -472,7 +492,8 @@ impl Engine {
         virial += self.long_pairs_and_membranes();
         // walls and body force, per particle
         let wc = WallCtx::new(&self.walls, self.wall, &self.model, self.step);
-        virial += wc.add_forces(&self.pool, &self.st, &mut self.work);
+        let far = flags_valid.then_some(self.far_from_walls.as_slice());
+        virial += wc.add_forces(&self.pool, &self.st, &mut self.work, far);
         self.virial = virial;
     }
 
@@ -509,7 +530,7 @@ impl Engine {
     /// of the current step, through the neighbour list; the state's order. The state is not
     /// changed.
     pub fn evaluate_forces(&mut self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-        self.compute_forces(0.0);
+        self.compute_forces(0.0, false);
         let w = &self.work;
         (w.fx.clone(), w.fy.clone(), w.tq.clone())
     }

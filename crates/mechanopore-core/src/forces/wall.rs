@@ -4,7 +4,10 @@
 //!
 //! Γ = 1 − h/rc with h the distance to the wall point; `wall.lateral_weight = "double"` counts Γ²
 //! twice (Γ⁴, the literal reading; decision 6). The noise of (particle, polyline) is
-//! `rng::wall_noise`. The geometry (nearest points, sides) is `walls/`.
+//! `rng::wall_noise`. The geometry (nearest points, sides) is `walls/`. A particle whose wall
+//! cell has no candidate segment gets no wall term from the search; the drift flags those
+//! (`far`), and `add_forces` gives them the body force without searching (the same bits,
+//! `far_flags_change_no_bit`).
 
 use super::PairForce;
 use crate::model::{LateralWeight, Model};
@@ -143,15 +146,29 @@ impl<'a> WallCtx<'a> {
     }
 
     /// Adds the wall and body force of every particle to its force in `work`, in parallel
-    /// chunks (after the pair loops); returns Σ r·F^C, summed in chunk order.
-    pub(crate) fn add_forces(&self, pool: &Pool, st: &State, work: &mut Work) -> f64 {
+    /// chunks (after the pair loops); returns Σ r·F^C, summed in chunk order. `far`, where
+    /// given, flags (1) the particles whose wall cell has no candidate segment
+    /// (`Walls::has_candidates` of `cell_of` of their position, as the drift records it): their
+    /// term is the body force alone, what the search would give them, without the search.
+    pub(crate) fn add_forces(
+        &self,
+        pool: &Pool,
+        st: &State,
+        work: &mut Work,
+        far: Option<&[u8]>,
+    ) -> f64 {
         let n = work.len();
         let out = work.force_ptrs();
         let work = &*work;
+        let far = far.filter(|f| f.len() == n && self.has_walls);
         let wall_virial: Vec<f64> = pool.map(chunks(n), |c| {
             let mut v = 0.0;
             for k in chunk(c, n) {
-                let (fx, fy, tq) = self.force(st, work, k, &mut v);
+                let (fx, fy, tq) = if far.is_some_and(|f| f[k] != 0) {
+                    (self.bf[0], self.bf[1], 0.0)
+                } else {
+                    self.force(st, work, k, &mut v)
+                };
                 // SAFETY: chunks are disjoint ranges of k; pair phases are finished.
                 unsafe {
                     *out.fx.at(k) += fx;
@@ -204,6 +221,116 @@ impl<'a> WallCtx<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::{FluidSide, PairModel, PairPrecision, PolylineModel, WallModel};
+
+    /// The near-wall flags: on a random state in a constriction (slanted walls, particles
+    /// anywhere in the box), a particle flagged far (its wall cell has no candidate, as the drift
+    /// records it) is farther than the wall cutoff from every polyline and gets exactly the body
+    /// force from the full search; the forces and the virial with the flags are bitwise those
+    /// without.
+    #[test]
+    fn far_flags_change_no_bit() {
+        let bottom = vec![
+            [0.0, 0.0],
+            [70.0, 0.0],
+            [140.0, 14.0],
+            [160.0, 14.0],
+            [230.0, 0.0],
+            [300.0, 0.0],
+        ];
+        let top: Vec<[f64; 2]> = bottom.iter().rev().map(|p| [p[0], 40.0 - p[1]]).collect();
+        let polylines = [bottom, top]
+            .into_iter()
+            .map(|points| PolylineModel {
+                points,
+                fluid_side: FluidSide::Left,
+                closed: false,
+                velocity: [0.0, 0.0],
+            })
+            .collect();
+        let model = Model {
+            lx: 300.0,
+            ly: 40.0,
+            periodic_y: false,
+            kbt: 0.1,
+            dt: 0.005,
+            lambda: 0.5,
+            mass: 1.0,
+            inertia: 0.125,
+            noise: Noise::Uniform,
+            pair_precision: PairPrecision::Double,
+            spin: true,
+            seed: 7,
+            body_force: [0.06, -0.01],
+            kinds: vec!["fluid".into()],
+            pairs: vec![PairModel {
+                kind_a: "fluid".into(),
+                kind_b: "fluid".into(),
+                a: 50.0,
+                gamma_par: 45.0,
+                gamma_perp: 45.0,
+                r_cut: 1.0,
+            }],
+            wall: WallModel {
+                a: 50.0,
+                gamma_par: 45.0,
+                gamma_perp: 45.0,
+                alpha: 1.0,
+                r_cut: 1.0,
+                lateral_weight: LateralWeight::Single,
+            },
+            polylines,
+            sort_every: 50,
+            skin: crate::model::DEFAULT_SKIN,
+            capsules: vec![],
+        };
+        let grid = crate::neighbors::cells::Grid::new(&model);
+        let reach = model.wall.r_cut + 0.5 * model.grid_cutoff();
+        let walls = Walls::new(&model.polylines, 300.0, 40.0, grid.ncx, grid.ncy, reach);
+        let mut seed = 99u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let n = 20000;
+        let mut st = State::default();
+        let mut work = Work::default();
+        work.resize(n);
+        for k in 0..n {
+            st.x.push(rnd() * 300.0);
+            st.y.push(rnd() * 40.0);
+            st.id.push(k as u32);
+            work.vx[k] = rnd() - 0.5;
+            work.vy[k] = rnd() - 0.5;
+            work.spin[k] = rnd() - 0.5;
+        }
+        let far: Vec<u8> = (0..n)
+            .map(|k| !walls.has_candidates(walls.cell_of(st.x[k], st.y[k])) as u8)
+            .collect();
+        let flagged = far.iter().filter(|&&f| f != 0).count();
+        assert!(
+            flagged > n / 2 && flagged < n,
+            "{flagged} of {n} flagged far"
+        );
+        let wc = WallCtx::new(&walls, WallParams::of(&model), &model, 3);
+        let pool = Pool::new(1).unwrap();
+        let mut with = work.clone();
+        let v0 = wc.add_forces(&pool, &st, &mut work, None);
+        let v1 = wc.add_forces(&pool, &st, &mut with, Some(&far));
+        assert_eq!(v0.to_bits(), v1.to_bits());
+        for k in 0..n {
+            assert_eq!(work.fx[k].to_bits(), with.fx[k].to_bits());
+            assert_eq!(work.fy[k].to_bits(), with.fy[k].to_bits());
+            assert_eq!(work.tq[k].to_bits(), with.tq[k].to_bits());
+            if far[k] != 0 {
+                assert_eq!((work.fx[k], work.fy[k], work.tq[k]), (0.06, -0.01, 0.0));
+                let d = walls.signed_distances(300.0, st.x[k], st.y[k]);
+                assert!(d.iter().all(|d| d.abs() > model.wall.r_cut), "{k}: {d:?}");
+            }
+        }
+    }
 
     /// A wall particle at rest: pushes away, damps tangential motion, single vs double weight.
     #[test]

@@ -2,13 +2,16 @@
 //! parallel chunks of particles, with what happens to each moved particle: the blow-up guard
 //! (a step longer than a quarter of the smallest cutoff stops the run), the wall-crossing rule
 //! (`walls/crossing.rs`, §4.5), the periodic wrap (`domain.rs`) and, for impermeable membranes,
-//! the candidates of the bounce-back (§5.5), which the engine resolves after the drift.
+//! the candidates of the bounce-back (§5.5), which the engine resolves after the drift. With
+//! walls it also records, per particle, whether the wall cell of its new position has no
+//! candidate segment (`far`): the wall force of such a particle is the body force alone, which
+//! `forces/wall.rs` then adds without the wall search.
 
 use super::StatePtrs;
 use crate::domain::Domain;
 use crate::error::{Error, Result};
 use crate::membranes::bounce::{Bouncer, Candidate};
-use crate::parallel::{chunk, chunks, Pool};
+use crate::parallel::{chunk, chunks, Pool, SyncPtr};
 use crate::state::State;
 use crate::walls::crossing::{Crossing, Reversed};
 use crate::walls::Walls;
@@ -33,6 +36,9 @@ pub(crate) struct Drift<'a> {
     pub wall_velocity: &'a [[f64; 2]],
     /// The impermeable rings' bounce-back, begun for this drift.
     pub bouncer: &'a Bouncer,
+    /// With walls: one flag per particle, set to 1 where the wall cell of the new position has
+    /// no candidate segment (`Walls::has_candidates`), else 0 (valid only if the drift succeeds).
+    pub far: Option<SyncPtr<u8>>,
 }
 
 impl Drift<'_> {
@@ -55,6 +61,7 @@ impl Drift<'_> {
             has_walls,
             wall_velocity,
             bouncer,
+            far,
         } = *self;
         let (ly, periodic_y) = (domain.ly, domain.periodic_y);
         let bouncing = bouncer.is_active();
@@ -94,6 +101,7 @@ impl Drift<'_> {
                     }
                     let mut nx = *x + ddx;
                     let mut ny = *y + ddy;
+                    let (x0, y0) = (nx, ny);
                     let mut mirrored = false;
                     // the wall cell of the drifted position, reused by the fluid-region test
                     // below when neither the mirror nor the wrap moved the particle
@@ -153,7 +161,16 @@ impl Drift<'_> {
                         );
                     }
                     // guard the wrap against round-off to exactly lx
-                    let nx = domain.seam_x(nx);
+                    let (x1, y1) = (domain.seam_x(nx), ny);
+                    if let (true, Some(far)) = (has_walls, far) {
+                        let same = !mirrored
+                            && x1.to_bits() == x0.to_bits()
+                            && y1.to_bits() == y0.to_bits();
+                        let cell = if same { cell } else { walls.cell_of(x1, y1) };
+                        // SAFETY: chunks are disjoint index ranges; far has n entries.
+                        *far.at(i) = !walls.has_candidates(cell) as u8;
+                    }
+                    let nx = x1;
                     if bouncing && (mirrored || bouncer.near(nx, ny)) {
                         near.push(Candidate {
                             index: i as u32,
