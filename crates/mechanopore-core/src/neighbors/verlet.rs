@@ -34,9 +34,9 @@
 //! listed j at a time and computes the same dx, dy, r² with the same IEEE operations as the
 //! scalar loop, and pushes the accepted lanes in list order, so both paths make the same
 //! batches and trajectories do not depend on the CPU. On the AVX-512 path (`SimdPath::Avx512`)
-//! the scan takes eight listed j at a time and also fills the batch's identifiers, velocity
-//! differences and mean spins for the accepted lanes (gathers, the flush's operations lane by
-//! lane), so that the flush only looks up the kind pairs; its batches hold the same pairs in
+//! with a single particle kind, the scan takes eight listed j at a time and also fills the
+//! batch's identifiers, velocity differences and mean spins for the accepted lanes (gathers,
+//! the flush's operations lane by lane); its batches hold the same pairs in
 //! the same order, flushed at other places, which changes no sum (each force slot still
 //! receives its terms in list order, and a pair's result does not depend on its lane).
 
@@ -372,7 +372,9 @@ struct PairCtx<'a> {
     noise: Noise,
     precision: PairPrecision,
     simd: bool,
-    /// Whether the AVX-512 scan runs (it also prepares the batch's velocities and identifiers).
+    /// Whether the AVX-512 scan runs (it also prepares the batch's velocities and identifiers):
+    /// on the AVX-512 path with one particle kind. With several kinds the AVX2 scan runs (the
+    /// kind-pair lookup left to the flush made the AVX-512 scan slower than it, bench/RESULTS.md).
     avx512: bool,
 }
 
@@ -419,7 +421,7 @@ impl VerletList {
             noise: s.noise,
             precision: s.precision,
             simd: s.simd && pairs::have_avx2(),
-            avx512: s.simd && pairs::simd_path() == pairs::SimdPath::Avx512,
+            avx512: s.simd && s.nk == 1 && pairs::simd_path() == pairs::SimdPath::Avx512,
         };
         let transverse = s.transverse;
         let strips = &self.strips;
