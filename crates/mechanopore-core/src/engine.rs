@@ -335,10 +335,14 @@ impl Engine {
 
     /// Advances `n` steps.
     pub fn run(&mut self, n: u64) -> Result<()> {
-        for _ in 0..n {
-            self.step_once()?;
-        }
-        Ok(())
+        // the steps run on a pool thread: their parallel regions fork inside the pool
+        let pool = self.pool.clone();
+        pool.enter(|| {
+            for _ in 0..n {
+                self.step_once()?;
+            }
+            Ok(())
+        })
     }
 
     fn step_once(&mut self) -> Result<()> {

@@ -46,7 +46,13 @@ pub(crate) fn chunk(c: usize, n: usize) -> std::ops::Range<usize> {
 /// to a one-thread rayon pool costs two thread wake-ups per parallel region (about 6 % of a
 /// one-thread step, measured). Chunks are evaluated and collected in index order either way, so
 /// results do not depend on the thread count.
-pub(crate) struct Pool(Option<rayon::ThreadPool>);
+///
+/// [`Pool::enter`] runs a whole batch of steps on one of the pool's threads, so that the
+/// parallel regions of each step are forked from inside the pool (rayon's `install` from a
+/// pool thread runs directly) instead of being injected from the outside, which would hand
+/// every region to a worker and wait for it, twice per region.
+#[derive(Clone)]
+pub(crate) struct Pool(Option<std::sync::Arc<rayon::ThreadPool>>);
 
 impl Pool {
     pub(crate) fn new(threads: usize) -> Result<Self> {
@@ -56,8 +62,17 @@ impl Pool {
         rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()
-            .map(|p| Pool(Some(p)))
+            .map(|p| Pool(Some(std::sync::Arc::new(p))))
             .map_err(|e| invalid_model("threads", e.to_string()))
+    }
+
+    /// `f()` on one of the pool's threads (on the calling thread without a pool). The work
+    /// and its order are the same either way; only where the regions are forked from changes.
+    pub(crate) fn enter<R: Send, F: FnOnce() -> R + Send>(&self, f: F) -> R {
+        match &self.0 {
+            None => f(),
+            Some(p) => p.install(f),
+        }
     }
 
     /// `f(0), …, f(count − 1)`, in parallel where there are threads, collected in index order.
