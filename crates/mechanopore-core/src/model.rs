@@ -181,6 +181,49 @@ fn finite_nonneg(field: &str, v: f64) -> Result<()> {
 }
 
 impl Model {
+    /// The paper's fluid (a = 50, γ∥ = γ⊥ = 45, kBT = 0.1, Δt = 0.005, λ = 0.5, m = 1,
+    /// I = 0.125, rc = 1; wall a = 50, γ = 45, α = 1; uniform noise, double pair precision,
+    /// spins on) in an lx × ly box with these walls, no body force, seed 0 and no capsule: the
+    /// start the tests and benchmarks change what they need from (struct update syntax).
+    pub fn paper_fluid(lx: f64, ly: f64, periodic_y: bool, polylines: Vec<PolylineModel>) -> Model {
+        Model {
+            lx,
+            ly,
+            periodic_y,
+            kbt: 0.1,
+            dt: 0.005,
+            lambda: 0.5,
+            mass: 1.0,
+            inertia: 0.125,
+            noise: Noise::Uniform,
+            pair_precision: PairPrecision::Double,
+            spin: true,
+            seed: 0,
+            body_force: [0.0, 0.0],
+            kinds: vec!["fluid".into()],
+            pairs: vec![PairModel {
+                kind_a: "fluid".into(),
+                kind_b: "fluid".into(),
+                a: 50.0,
+                gamma_par: 45.0,
+                gamma_perp: 45.0,
+                r_cut: 1.0,
+            }],
+            wall: WallModel {
+                a: 50.0,
+                gamma_par: 45.0,
+                gamma_perp: 45.0,
+                alpha: 1.0,
+                r_cut: 1.0,
+                lateral_weight: LateralWeight::Single,
+            },
+            polylines,
+            sort_every: 50,
+            skin: DEFAULT_SKIN,
+            capsules: vec![],
+        }
+    }
+
     /// Parses the JSON form of the model (unknown keys are errors) and validates it.
     pub fn from_json(text: &str) -> Result<Model> {
         let model: Model =

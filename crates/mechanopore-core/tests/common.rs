@@ -1,10 +1,7 @@
 //! Fixture factories for small systems.
 #![allow(dead_code)]
 
-use mechanopore_core::model::{
-    FluidSide, LateralWeight, Model, PairModel, PairPrecision, PolylineModel, WallModel,
-};
-use mechanopore_core::rng::Noise;
+use mechanopore_core::model::{FluidSide, Model, PairModel, PairPrecision, PolylineModel};
 use mechanopore_core::{Engine, State};
 
 /// A small deterministic generator for test set-ups (not the engine's noise).
@@ -44,40 +41,8 @@ pub fn model(lx: f64, ly: f64, periodic: bool) -> Model {
         ]
     };
     Model {
-        lx,
-        ly,
-        periodic_y: periodic,
-        kbt: 0.1,
-        dt: 0.005,
-        lambda: 0.5,
-        mass: 1.0,
-        inertia: 0.125,
-        noise: Noise::Uniform,
-        pair_precision: PairPrecision::Double,
-        spin: true,
         seed: 42,
-        body_force: [0.0, 0.0],
-        kinds: vec!["fluid".into()],
-        pairs: vec![PairModel {
-            kind_a: "fluid".into(),
-            kind_b: "fluid".into(),
-            a: 50.0,
-            gamma_par: 45.0,
-            gamma_perp: 45.0,
-            r_cut: 1.0,
-        }],
-        wall: WallModel {
-            a: 50.0,
-            gamma_par: 45.0,
-            gamma_perp: 45.0,
-            alpha: 1.0,
-            r_cut: 1.0,
-            lateral_weight: LateralWeight::Single,
-        },
-        polylines,
-        sort_every: 50,
-        skin: mechanopore_core::model::DEFAULT_SKIN,
-        capsules: vec![],
+        ..Model::paper_fluid(lx, ly, periodic, polylines)
     }
 }
 

@@ -221,7 +221,7 @@ impl<'a> WallCtx<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::{FluidSide, PairModel, PairPrecision, PolylineModel, WallModel};
+    use crate::model::{FluidSide, PolylineModel};
 
     /// The near-wall flags: on a random state in a constriction (slanted walls, particles
     /// anywhere in the box), a particle flagged far (its wall cell has no candidate, as the drift
@@ -249,40 +249,9 @@ mod tests {
             })
             .collect();
         let model = Model {
-            lx: 300.0,
-            ly: 40.0,
-            periodic_y: false,
-            kbt: 0.1,
-            dt: 0.005,
-            lambda: 0.5,
-            mass: 1.0,
-            inertia: 0.125,
-            noise: Noise::Uniform,
-            pair_precision: PairPrecision::Double,
-            spin: true,
             seed: 7,
             body_force: [0.06, -0.01],
-            kinds: vec!["fluid".into()],
-            pairs: vec![PairModel {
-                kind_a: "fluid".into(),
-                kind_b: "fluid".into(),
-                a: 50.0,
-                gamma_par: 45.0,
-                gamma_perp: 45.0,
-                r_cut: 1.0,
-            }],
-            wall: WallModel {
-                a: 50.0,
-                gamma_par: 45.0,
-                gamma_perp: 45.0,
-                alpha: 1.0,
-                r_cut: 1.0,
-                lateral_weight: LateralWeight::Single,
-            },
-            polylines,
-            sort_every: 50,
-            skin: crate::model::DEFAULT_SKIN,
-            capsules: vec![],
+            ..Model::paper_fluid(300.0, 40.0, false, polylines)
         };
         let grid = crate::neighbors::cells::Grid::new(&model);
         let reach = model.wall.r_cut + 0.5 * model.grid_cutoff();
