@@ -24,7 +24,7 @@
 
 use super::{PairBatch, PairEnv, PairOut};
 use crate::forces::PairParams;
-use crate::rng::{self, Noise, Stream};
+use crate::rng::{self, Noise};
 
 /// f32 lanes and the IEEE operations the kernel uses, each correctly rounded per lane.
 ///
@@ -285,13 +285,7 @@ pub(super) fn unit_pair(noise: Noise, w0: u32, w1: u32) -> (f32, f32) {
 /// The f32 noise of lane `l`.
 #[inline(always)]
 fn lane_noise(env: &PairEnv, b: &PairBatch, l: usize) -> (f32, f32) {
-    let ctr = [
-        b.id_lo[l],
-        b.id_hi[l],
-        env.step as u32,
-        (env.step >> 32) as u32,
-    ];
-    let w = rng::philox4x32_10(ctr, rng::key(env.seed, Stream::Pair));
+    let w = super::lane_words(env, b, l);
     unit_pair(env.noise, w[0], w[1])
 }
 

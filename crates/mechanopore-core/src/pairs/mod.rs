@@ -257,18 +257,22 @@ fn lane<const T: bool>(env: &PairEnv, b: &PairBatch, o: &mut PairOut, l: usize, 
     o.vir[l] = pf.virial * inside;
 }
 
+/// The Philox4x32-10 block of lane `l`'s pair at this step (counter: min id, max id, step low
+/// and high words; key: the seed's pair stream), in both precisions.
 #[inline(always)]
-fn lane_noise(env: &PairEnv, b: &PairBatch, l: usize) -> (f64, f64) {
+pub(super) fn lane_words(env: &PairEnv, b: &PairBatch, l: usize) -> [u32; 4] {
     let ctr = [
         b.id_lo[l],
         b.id_hi[l],
         env.step as u32,
         (env.step >> 32) as u32,
     ];
-    rng::unit_pair(
-        env.noise,
-        rng::philox4x32_10(ctr, rng::key(env.seed, Stream::Pair)),
-    )
+    rng::philox4x32_10(ctr, rng::key(env.seed, Stream::Pair))
+}
+
+#[inline(always)]
+fn lane_noise(env: &PairEnv, b: &PairBatch, l: usize) -> (f64, f64) {
+    rng::unit_pair(env.noise, lane_words(env, b, l))
 }
 
 fn evaluate_scalar<const T: bool>(
