@@ -623,6 +623,15 @@ class ProtocolConfig(_Section):
     develop_tolerance: float = Field(0.02, gt=0, description="Relative flux change (2 %).")
     develop_min_windows: int = Field(2, ge=1, description="Fewest development windows.")
     develop_max_windows: int = Field(20, ge=1, description="Most development windows.")
+    develop_tiles: int = Field(
+        1,
+        ge=1,
+        le=64,
+        description="[C] develop a straight channel's flow in one periodic segment of length "
+        "length/develop_tiles, then tile it develop_tiles times along x and confirm it in the "
+        "whole channel for one window or more (the flow of a straight channel does not depend "
+        "on x; 1 = develop the whole channel).",
+    )
     develop_seed: int = Field(
         12345,
         ge=0,
@@ -678,6 +687,27 @@ class RunConfig(_Section):
             raise ValueError(
                 f"system.density: {self.system.density:g} per rc^2 makes N = {n:.3g} particles, "
                 f"which need about {need / 2**30:.3g} GiB; this machine has {have / 2**30:.3g} GiB"
+            )
+        return self
+
+    @model_validator(mode="after")
+    def _tiles_need_a_straight_channel(self) -> RunConfig:
+        k, ch = self.protocol.develop_tiles, self.channel
+        if k == 1:
+            return self
+        if ch.kind != "straight":
+            raise ValueError(
+                f"protocol.develop_tiles: {k} tiles need a channel whose flow does not depend on "
+                f"x (kind = 'straight'; kind is {ch.kind!r}): use 1"
+            )
+        # a segment no shorter than the channel is high (the periodic segment must not cut the
+        # flow's own length scale) and than the neighbour grid's three cutoffs
+        shortest = max(ch.height, 3.0 * max(self.fluid.r_cut, self.wall.r_cut))
+        if ch.length / k < shortest:
+            raise ValueError(
+                f"protocol.develop_tiles: a segment of {ch.length / k:g} rc is shorter than "
+                f"{shortest:g} rc (the channel's height, and three cutoffs); use at most "
+                f"{int(ch.length // shortest)}"
             )
         return self
 
@@ -1018,7 +1048,10 @@ def load_config(path: str | os.PathLike) -> RunConfig:
 #: with the value that reproduces the bits of before it existed. At that value a field is left
 #: out of every stored hash (:func:`hash_view`), so adding it neither orphans a cache nor makes a
 #: study or sweep folder refuse its finished rows; any other value is hashed as usual.
-HASH_NEUTRAL: dict[tuple[str, str], Any] = {("integrator", "pair_precision"): "double"}
+HASH_NEUTRAL: dict[tuple[str, str], Any] = {
+    ("integrator", "pair_precision"): "double",
+    ("protocol", "develop_tiles"): 1,
+}
 
 
 def hash_view(data: Mapping[str, Any], section: str | None = None) -> dict[str, Any]:

@@ -10,7 +10,9 @@ Protocol:
 2. **Flow development** (fluid only): fill the channel, soft start, body force on; run windows of
    ``develop_window`` steps until the mean flow velocity changes by less than
    ``develop_tolerance`` between windows (T-23). Cached and shared across run seeds and capsule
-   settings (seeded by ``protocol.develop_seed``); its binned fields are the Fig. 4 maps.
+   settings (seeded by ``protocol.develop_seed``); its binned fields are the Fig. 4 maps. A
+   straight channel may develop in one periodic segment of ``length / protocol.develop_tiles``
+   that is then tiled along x and confirmed in the whole channel (its flow does not depend on x).
 3. **Insertion** (``mechanopore.model.insert_capsules``): the capsule at ``capsule.centres``
    into the developed flow; bead velocities = the local mean fluid velocity, spins 0; the
    interior filled at the local fluid density (``capsule.interior = "density"``) or kept as
@@ -277,6 +279,8 @@ def flow_cache_key(cfg: RunConfig) -> str:
             "min": p.develop_min_windows,
             "max": p.develop_max_windows,
             "seed": p.develop_seed,
+            # only when tiled, so that the caches of untiled flows keep their names
+            **({"tiles": p.develop_tiles} if p.develop_tiles > 1 else {}),
             "field_bin": cfg.run.field_bin,
             "soft": [cfg.run.soft_start_steps, cfg.run.soft_start_dt_factor],
             "trajectory_version": trajectory_version(),
@@ -289,48 +293,113 @@ def developed_flow(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[str, A
     return _cached(cache, f"flow_{flow_cache_key(cfg)}", lambda: _develop(cfg, threads))
 
 
-def _develop(cfg: RunConfig, threads: int) -> dict[str, Any]:
-    p = cfg.protocol
-    st = initial_state(cfg, p.develop_seed)
-    model = cfg.engine_model(p.develop_seed)
+def _fluid_model(cfg: RunConfig) -> dict[str, Any]:
+    """The fluid-only engine model of a flow development (body force off until the soft start
+    is over)."""
+    model = cfg.engine_model(cfg.protocol.develop_seed)
     model["body_force"] = [0.0, 0.0]
-    e = make_engine(model, st, threads=threads)
-    _soft_start(e, cfg)
-    e.set_body_force(cfg.flow.body_force, cfg.flow.body_force_y)
-    nx = max(1, round(cfg.channel.length / cfg.run.field_bin))
-    ny = max(1, round(cfg.channel.height / cfg.run.field_bin))
-    e.enable_fields(nx, ny, max(1, cfg.run.fields_every))
-    flux, steady = [], False
+    return model
+
+
+def segment_config(cfg: RunConfig) -> RunConfig:
+    """The periodic segment a tiled development runs in: the channel ``length / develop_tiles``
+    long, fluid only, every other setting the same."""
+    data = cfg.model_dump(by_alias=True)
+    data["channel"]["length"] = cfg.channel.length / cfg.protocol.develop_tiles
+    data["capsule"]["enabled"] = False
+    data["protocol"]["develop_tiles"] = 1
+    return parse_config(data)
+
+
+def tile_state(state: dict[str, np.ndarray], k: int, length: float) -> dict[str, np.ndarray]:
+    """``k`` copies of a periodic segment's fluid state (length ``length``) side by side along
+    x, ids renumbered. The copies start identical and separate at once: the pair noise is keyed
+    on the particles' ids."""
+    n = len(state["x"])
+    out = {key: np.ascontiguousarray(np.tile(v, k)) for key, v in state.items()}
+    out["x"] = np.ascontiguousarray(np.tile(state["x"], k) + np.repeat(np.arange(k) * length, n))
+    out["id"] = np.arange(k * n, dtype=np.uint32)
+    return out
+
+
+def _windows(
+    e: Any,
+    cfg: RunConfig,
+    flux: list[float],
+    most: int,
+    *,
+    fields: bool,
+    judged: bool = False,
+) -> bool:
+    """Development windows of ``cfg.protocol.develop_window`` steps on ``e``, at most ``most``,
+    until the mean flow velocity changes by less than ``develop_tolerance`` between two windows
+    (T-23), appending each window's mean to ``flux``; ``fields``: bin the fields of each window
+    (the last one's are kept); ``judged``: the first window is judged against the last of
+    ``flux`` already there (a tiled segment's). Returns whether the criterion was met."""
+    p = cfg.protocol
+    if fields:
+        nx = max(1, round(cfg.channel.length / cfg.run.field_bin))
+        ny = max(1, round(cfg.channel.height / cfg.run.field_bin))
+        e.enable_fields(nx, ny, max(1, cfg.run.fields_every))
     samples = max(1, p.develop_window // 100)
-    for w in range(p.develop_max_windows):
-        e.reset_fields()
+    fewest = 1 if judged else max(2, p.develop_min_windows)
+    for w in range(most):
+        if fields:
+            e.reset_fields()
         acc = 0.0
         for _ in range(samples):
             run_steps(e, p.develop_window // samples, "flow development")
             t = e.thermo()
             acc += t["px"] / (cfg.system.mass * t["n"])
         flux.append(acc / samples)
-        if w + 1 >= max(2, p.develop_min_windows):
+        if w + 1 >= fewest and len(flux) >= 2:
             change = abs(flux[-1] - flux[-2]) / max(abs(flux[-1]), 1e-12)
             if change < p.develop_tolerance:
-                steady = True
-                break
+                return True
+    return False
+
+
+def _develop(cfg: RunConfig, threads: int) -> dict[str, Any]:
+    """Fill, soft start, body force on, windows until steady (T-23). With
+    ``protocol.develop_tiles`` = k > 1 the windows run first in one periodic segment of length
+    L/k (:func:`segment_config`), whose state is then tiled k times along x
+    (:func:`tile_state`) and confirmed in the whole channel: at least one more window, judged
+    against the segment's last, the fields binned there."""
+    p = cfg.protocol
+    k = p.develop_tiles
+    first = segment_config(cfg) if k > 1 else cfg
+    e = make_engine(_fluid_model(first), initial_state(first, p.develop_seed), threads=threads)
+    _soft_start(e, first)
+    e.set_body_force(cfg.flow.body_force, cfg.flow.body_force_y)
+    flux: list[float] = []
+    steady = _windows(e, first, flux, p.develop_max_windows, fields=k == 1)
+    particle_steps, crossings, tiled_at, segment_windows = 0, 0, 0, 0
+    if k > 1:
+        particle_steps, crossings = e.n * e.step, int(e.thermo()["wall_crossings"])
+        tiled_at, segment_windows = e.step, len(flux)
+        state = tile_state(state_of(e), k, first.channel.length)
+        e = make_engine(_fluid_model(cfg), state, step=e.step, threads=threads)
+        e.set_body_force(cfg.flow.body_force, cfg.flow.body_force_y)
+        steady = _windows(
+            e, cfg, flux, max(1, p.develop_max_windows - len(flux)), fields=True, judged=True
+        )
     f = e.fields()
     sums = np.asarray(f["sums"]).reshape(f["n_kinds"], 7, f["nx"], f["ny"])
     s, ch = cfg.system, cfg.channel
     means = field_means(sums, int(f["samples"]), ch.length, ch.height, s.mass, s.inertia)
-    out = {
+    return {
         **state_of(e, CHECKPOINT_KEYS),
         "engine_step": e.step,
         "flux_history": np.array(flux),
+        # how many of the windows ran in the periodic segment (0: none, not tiled)
+        "segment_windows": segment_windows,
         "steady": steady,
-        "crossings": int(e.thermo()["wall_crossings"]),
+        "crossings": crossings + int(e.thermo()["wall_crossings"]),
         "field_sums": sums,
         "field_samples": int(f["samples"]),
-        **{f"field_{k}": v for k, v in means.items()},
-        "particle_steps": e.n * e.step,
+        **{f"field_{key}": v for key, v in means.items()},
+        "particle_steps": particle_steps + e.n * (e.step - tiled_at),
     }
-    return out
 
 
 # ------------------------------------------------------------------------------ 3+4. transit
@@ -417,6 +486,7 @@ def _references(
             for k in ("x", "y", "density", "vx", "vy", "temp_x", "temp_y", "spin", "temp_spin")
         },
         flux_history=flow["flux_history"],
+        segment_windows=int(flow.get("segment_windows", 0)),
         steady=flow["steady"],
     )
     warnings = model_warnings(cfg)
@@ -606,6 +676,8 @@ class _Transit:
             "wall_crossings_per_particle_step": rate,
             "flow_steady": bool(flow["steady"]),
             "flux_history": [float(v) for v in flow["flux_history"]],
+            # the first so many of those windows ran in a tiled periodic segment
+            "flux_segment_windows": int(flow.get("segment_windows", 0)),
             "wall_time_s": self.driver.wall_time,
             "total_wall_time_s": total_wall,
             "stages": _stages(q, flow, self.driver, e.n),

@@ -46,6 +46,19 @@ from mechanopore.studies.rows import RowSpec, RowStore, StoreError, config_hash
 PAPER_WIDTHS = (8.0, 12.0, 16.0)
 PAPER_STRAIGHT = (0.04, 0.08, 0.2, 0.5)
 PAPER_CHECK = 0.06
+#: The straight series' ``protocol.develop_tiles``: segments of 60 × 40 (1.5 heights long).
+TILES = 5
+#: The straight runs developed whole all the same: at f = 0.5 the mean flow is 23–29 rc/τ and
+#: never steady, and in the 60 × 40 segment it blew up at step 50 098 (a particle moved 0.251 rc
+#: in one step, the limit 0.25; measured 2026-12-15), while the whole channel survives.
+UNTILED_FORCE = 0.5
+
+
+def _tiles(width: float | None, force: float) -> int:
+    """``protocol.develop_tiles`` of a run: a straight channel's flow is developed in a
+    periodic fifth of it, tiled and confirmed in the whole channel (docs/decisions.md), except
+    at the fastest force; a constriction's depends on x and is developed whole."""
+    return TILES if width is None and force < UNTILED_FORCE else 1
 
 
 class StudyError(RuntimeError):
@@ -146,7 +159,7 @@ def study_runs(
             "channel": _scaled_channel(scale, width),
             "flow": {"body_force": force},
             "capsule": capsule,
-            "protocol": protocol,
+            "protocol": dict(protocol, develop_tiles=_tiles(width, force)),
             "run": dict(run, seed=seed),
         }
         cfg = parse_config(data)

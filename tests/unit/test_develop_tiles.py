@@ -1,0 +1,112 @@
+"""A straight channel's flow developed in a tiled periodic segment (``protocol.develop_tiles``).
+
+The flow of a straight channel does not depend on x, so its steady state can be reached in one
+periodic segment and tiled along the channel; the whole channel then confirms it for at least one
+window. These tests check the tiling itself, the configuration's refusals, the cache names and
+that the tiled flow is the untiled one within statistical error.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mechanopore.config import ConfigError, parse_config
+from mechanopore.engine import STATE_KEYS, make_engine, run_steps
+from mechanopore.protocols import transit
+
+
+def _straight(k: int, **protocol) -> dict:
+    """A 40 x 10 straight channel at f = 0.3 (mean flow about 1.0), developed in windows of
+    2000 steps to 1 %."""
+    return {
+        "channel": {"kind": "straight", "length": 40.0, "height": 10.0},
+        "flow": {"body_force": 0.3},
+        "protocol": {
+            "develop_window": 2000,
+            "develop_tolerance": 0.01,
+            "develop_min_windows": 4,
+            "develop_max_windows": 12,
+            "develop_tiles": k,
+        }
+        | protocol,
+        "run": {"soft_start_steps": 200, "threads": 1},
+    }
+
+
+def test_tile_state_places_k_copies_side_by_side_with_new_ids():
+    rng = np.random.default_rng(3)
+    n, length = 50, 12.0
+    state = {
+        "x": rng.uniform(0, length, n),
+        "y": rng.uniform(0, 5, n),
+        "vx": rng.normal(size=n),
+        "vy": rng.normal(size=n),
+        "spin": rng.normal(size=n),
+        "id": rng.permutation(n).astype(np.uint32),
+        "kind": np.zeros(n, dtype=np.uint8),
+    }
+    out = transit.tile_state(state, 3, length)
+    assert all(len(v) == 3 * n for v in out.values())
+    np.testing.assert_array_equal(out["id"], np.arange(3 * n))
+    for j in range(3):
+        part = slice(j * n, (j + 1) * n)
+        np.testing.assert_allclose(out["x"][part], state["x"] + j * length, rtol=0, atol=1e-12)
+        for key in ("y", "vx", "vy", "spin", "kind"):
+            np.testing.assert_array_equal(out[key][part], state[key])
+    assert out["x"].min() >= 0 and out["x"].max() < 3 * length
+    assert all(v.flags["C_CONTIGUOUS"] for v in out.values())
+
+
+def test_tiles_are_refused_where_the_flow_depends_on_x():
+    with pytest.raises(ConfigError) as info:
+        parse_config({"channel": {"kind": "constriction"}, "protocol": {"develop_tiles": 5}})
+    assert "protocol.develop_tiles" in str(info.value) and "straight" in str(info.value)
+
+
+def test_tiles_are_refused_when_the_segment_is_shorter_than_the_channel_is_high():
+    with pytest.raises(ConfigError) as info:
+        parse_config(_straight(5))  # 8 rc segments of a 10 rc high channel
+    assert "protocol.develop_tiles" in str(info.value) and "at most 4" in str(info.value)
+
+
+def test_tiles_name_their_own_cache_and_one_tile_keeps_the_old_names():
+    one, three = parse_config(_straight(1)), parse_config(_straight(4))
+    assert transit.flow_cache_key(one) != transit.flow_cache_key(three)
+    # develop_tiles = 1 is hash-neutral: the same key as a configuration without the field
+    data = _straight(1)
+    del data["protocol"]["develop_tiles"]
+    assert transit.flow_cache_key(parse_config(data)) == transit.flow_cache_key(one)
+
+
+def _mean_flow(cfg, flow, steps: int = 30000, every: int = 100) -> float:
+    """The mean flow velocity of a developed flow over ``steps`` more steps."""
+    model = cfg.engine_model(cfg.protocol.develop_seed)
+    e = make_engine(model, {k: flow[k] for k in STATE_KEYS}, step=flow["engine_step"])
+    series = []
+    for _ in range(steps // every):
+        run_steps(e, every, "test")
+        t = e.thermo()
+        series.append(t["px"] / (cfg.system.mass * t["n"]))
+    return float(np.mean(series))
+
+
+def test_a_tiled_development_gives_the_untiled_flow_at_less_cost():
+    """Developed in one periodic quarter (10 x 10) and tiled, the straight channel carries the
+    same mean flow as when developed whole: within 3 % over the next 30 000 steps (10 000-step
+    means of this 1200-particle channel scatter by about 1.5 %), and the same velocity profile
+    across the channel in its last window (within 5 % of the centre-line velocity, bin by bin).
+    Its windows are counted, its fields cover the whole channel and it costs fewer
+    particle-steps."""
+    cfgs = {k: parse_config(_straight(k)) for k in (1, 4)}
+    flows = {k: transit._develop(cfg, 1) for k, cfg in cfgs.items()}
+    assert flows[1]["segment_windows"] == 0
+    assert 4 <= flows[4]["segment_windows"] < len(flows[4]["flux_history"])
+    assert flows[1]["steady"] and flows[4]["steady"]
+    assert abs(len(flows[4]["x"]) - len(flows[1]["x"])) <= 4  # each quarter filled at the density
+    assert flows[4]["particle_steps"] < flows[1]["particle_steps"]
+    assert flows[4]["field_vx"].shape == flows[1]["field_vx"].shape
+    m1, m4 = (_mean_flow(cfgs[k], flows[k]) for k in (1, 4))
+    assert abs(m4 - m1) < 0.03 * m1, (m1, m4)
+    p1, p4 = (np.nanmean(flows[k]["field_vx"][0], axis=0) for k in (1, 4))  # profiles in y
+    np.testing.assert_allclose(p4, p1, rtol=0, atol=0.05 * p1.max())
