@@ -74,8 +74,9 @@ fn main() {
         let cpu_ns = cpu * 1e9 / (n as f64 * steps as f64);
         let th = e.thermo();
         let rss = rss_bytes() / n as f64;
+        let heap = e.heap_bytes().iter().map(|p| p.1).sum::<usize>() as f64 / n as f64;
         println!(
-            "mechanopore mode={mode} precision={} threads={threads} N={n} steps={steps} seconds={secs:.3} ns_per_particle_step={ns:.1} cpu_ns_per_particle_step={cpu_ns:.1} rss_bytes_per_particle={rss:.0} kin_x={:.4} kin_y={:.4} kin_rot={:.4} steps_per_list_rebuild={per_rebuild:.1}",
+            "mechanopore mode={mode} precision={} threads={threads} N={n} steps={steps} seconds={secs:.3} ns_per_particle_step={ns:.1} cpu_ns_per_particle_step={cpu_ns:.1} rss_bytes_per_particle={rss:.0} buffer_bytes_per_particle={heap:.0} kin_x={:.4} kin_y={:.4} kin_rot={:.4} steps_per_list_rebuild={per_rebuild:.1}",
             precision.name(),
             th.kin_x,
             th.kin_y,

@@ -103,6 +103,8 @@ impl Engine {
             state.torque = vec![0.0; n];
         }
         state.validate(nk)?;
+        // the engine keeps these buffers for its lifetime
+        state.shrink_to_fit();
         let grid = Grid::new(&model);
         let walls = Walls::new(
             &model.polylines,
@@ -181,11 +183,41 @@ impl Engine {
     /// Rebuilds the neighbour list, which sorts the arrays into its cell order (`from_ref`:
     /// from the reference positions), and re-indexes the identifiers.
     fn rebuild_list(&mut self, from_ref: bool) {
-        self.list
-            .rebuild(&self.pool, self.threads, &mut self.st, from_ref, self.simd);
+        // the force workspace is dead between steps (the next evaluation rewrites it): the
+        // re-sort gathers through one of its arrays instead of allocating
+        self.list.rebuild(
+            &self.pool,
+            self.threads,
+            &mut self.st,
+            from_ref,
+            self.simd,
+            &mut self.work.fx,
+        );
         for (k, &id) in self.st.id.iter().enumerate() {
             self.index_of_id[id as usize] = k as u32;
         }
+    }
+
+    /// The bytes of the engine's per-particle buffers, by part (their capacities: what the
+    /// allocator holds for them), and the neighbour list's entries, for the memory figures of
+    /// `bench/RESULTS.md`: ("state", "workspace", "pair lists", "cells", "identifiers",
+    /// "capsule table", "wall flags").
+    pub fn heap_bytes(&self) -> Vec<(&'static str, usize)> {
+        let (lists, cells) = self.list.heap_bytes();
+        vec![
+            ("state", self.st.heap_bytes()),
+            ("workspace", self.work.heap_bytes()),
+            ("pair lists", lists),
+            ("cells", cells),
+            ("identifiers", 4 * self.index_of_id.capacity()),
+            ("capsule table", self.beads.heap_bytes()),
+            ("wall flags", self.far_from_walls.capacity()),
+        ]
+    }
+
+    /// Entries of the neighbour list (each listed pair once).
+    pub fn list_entries(&self) -> usize {
+        self.list.entries()
     }
 
     /// Rebuilds of the neighbour list since this engine was built (the one at construction

@@ -93,6 +93,18 @@ impl Pool {
             Some(p) => p.install(|| (0..count).into_par_iter().for_each(f)),
         }
     }
+
+    /// `f(k, &mut items[k])` for every k, in parallel (each task owns its item).
+    pub(crate) fn for_each_mut<T: Send, F: Fn(usize, &mut T) + Sync + Send>(
+        &self,
+        items: &mut [T],
+        f: F,
+    ) {
+        match &self.0 {
+            None => items.iter_mut().enumerate().for_each(|(k, t)| f(k, t)),
+            Some(p) => p.install(|| items.par_iter_mut().enumerate().for_each(|(k, t)| f(k, t))),
+        }
+    }
 }
 
 /// The cell columns cut into an even number of strips (fixed by the box, not by the threads).
@@ -115,14 +127,22 @@ impl Strips {
         )
     }
 
-    /// `f(c0, c1)` of every strip [c0, c1), in parallel (read-only work), in strip order.
-    pub(crate) fn map<R: Send, F: Fn(usize, usize) -> R + Sync + Send>(
+    /// Calls `f(item, c0, c1)` for each strip [c0, c1) with its own entry of `items` (one per
+    /// strip), in parallel.
+    pub(crate) fn for_each_mut<T: Send, F: Fn(&mut T, usize, usize) + Sync + Send>(
         &self,
         pool: &Pool,
+        items: &mut [T],
         f: F,
-    ) -> Vec<R> {
+    ) {
         let strips = &self.0;
-        pool.map(strips.len(), |s| f(strips[s].0, strips[s].1))
+        assert_eq!(items.len(), strips.len(), "one item per strip");
+        pool.for_each_mut(items, |s, item| f(item, strips[s].0, strips[s].1));
+    }
+
+    /// The number of strips.
+    pub(crate) fn len(&self) -> usize {
+        self.0.len()
     }
 
     /// `f(s)` of every strip s, in two phases (even strips in parallel, then odd strips); the

@@ -26,6 +26,45 @@ pub struct State {
 }
 
 impl State {
+    /// Gives back what the arrays' buffers hold beyond their lengths.
+    pub fn shrink_to_fit(&mut self) {
+        for v in [
+            &mut self.x,
+            &mut self.y,
+            &mut self.vx,
+            &mut self.vy,
+            &mut self.spin,
+            &mut self.fx,
+            &mut self.fy,
+            &mut self.torque,
+            &mut self.x_ref,
+            &mut self.y_ref,
+        ] {
+            v.shrink_to_fit();
+        }
+        self.id.shrink_to_fit();
+        self.kind.shrink_to_fit();
+    }
+
+    /// Bytes of the arrays' buffers (their capacities).
+    pub fn heap_bytes(&self) -> usize {
+        let f = [
+            &self.x,
+            &self.y,
+            &self.vx,
+            &self.vy,
+            &self.spin,
+            &self.fx,
+            &self.fy,
+            &self.torque,
+            &self.x_ref,
+            &self.y_ref,
+        ];
+        8 * f.iter().map(|v| v.capacity()).sum::<usize>()
+            + 4 * self.id.capacity()
+            + self.kind.capacity()
+    }
+
     /// Number of particles.
     pub fn len(&self) -> usize {
         self.x.len()
@@ -109,23 +148,40 @@ impl State {
 
     /// Reorders every array by `order` (new position k holds old particle order[k]).
     pub fn permute(&mut self, order: &[u32]) {
+        self.permute_with(order, &mut Vec::new());
+    }
+
+    /// [`State::permute`] through `scratch`, whose contents are lost: each f64 array is
+    /// gathered into it and the two buffers are swapped, so a re-sort allocates nothing once
+    /// `scratch` has grown to the state's length (the engine lends its force workspace, which
+    /// the next force evaluation overwrites anyway).
+    pub fn permute_with(&mut self, order: &[u32], scratch: &mut Vec<f64>) {
         fn p<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
             let new: Vec<T> = order.iter().map(|&i| v[i as usize]).collect();
             *v = new;
         }
-        p(&mut self.x, order);
-        p(&mut self.y, order);
-        p(&mut self.vx, order);
-        p(&mut self.vy, order);
-        p(&mut self.spin, order);
-        p(&mut self.fx, order);
-        p(&mut self.fy, order);
-        p(&mut self.torque, order);
+        let refs = !self.x_ref.is_empty();
+        for v in [
+            &mut self.x,
+            &mut self.y,
+            &mut self.vx,
+            &mut self.vy,
+            &mut self.spin,
+            &mut self.fx,
+            &mut self.fy,
+            &mut self.torque,
+        ]
+        .into_iter()
+        .chain(
+            refs.then_some([&mut self.x_ref, &mut self.y_ref])
+                .into_iter()
+                .flatten(),
+        ) {
+            scratch.clear();
+            scratch.extend(order.iter().map(|&i| v[i as usize]));
+            std::mem::swap(v, scratch);
+        }
         p(&mut self.id, order);
         p(&mut self.kind, order);
-        if !self.x_ref.is_empty() {
-            p(&mut self.x_ref, order);
-            p(&mut self.y_ref, order);
-        }
     }
 }

@@ -383,3 +383,47 @@ fn pair_precision_is_validated() {
         "{e}"
     );
 }
+
+/// The engine's buffers stay within the memory budget of issue 11 (≤ 200 B per particle, RSS
+/// at 10⁶ particles in bench/RESULTS.md, whose allocator and binary add about 15 B): at most
+/// 190 B per particle of buffers in a small walled channel of the paper fluid (186 measured;
+/// the cells weigh more in a small box), with the pair lists
+/// at most a quarter larger than their entries, and no buffer growing over many rebuilds.
+#[test]
+fn buffers_stay_within_the_memory_budget() {
+    let mut m = model(60.0, 20.0, false);
+    m.body_force = [0.06, 0.0];
+    let s = fluid(&m, 3.0, 5);
+    let n = s.len();
+    let mut e = engine(m, s, 1);
+    e.run(100).unwrap();
+    let total = |e: &Engine| e.heap_bytes().iter().map(|p| p.1).sum::<usize>();
+    let lists = |e: &Engine| {
+        e.heap_bytes()
+            .iter()
+            .find(|p| p.0 == "pair lists")
+            .unwrap()
+            .1
+    };
+    let (before, r0) = (total(&e), e.list_rebuilds());
+    e.run(600).unwrap();
+    assert!(e.list_rebuilds() >= r0 + 10, "too few rebuilds to test");
+    let per = total(&e) as f64 / n as f64;
+    assert!(
+        per <= 190.0,
+        "{per:.1} B per particle: {:?}",
+        e.heap_bytes()
+    );
+    let entries = 4 * e.list_entries();
+    assert!(
+        lists(&e) as f64 <= 1.25 * entries as f64 + 4.0 * (n as f64 + 1024.0),
+        "pair lists {} B for {} B of entries",
+        lists(&e),
+        entries
+    );
+    assert!(
+        total(&e) as f64 <= 1.05 * before as f64,
+        "buffers grew from {before} to {} B",
+        total(&e)
+    );
+}

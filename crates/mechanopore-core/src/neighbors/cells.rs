@@ -61,13 +61,16 @@ pub(crate) struct CellList {
     pub cell_start: Vec<u32>,
     /// Array index of each cell-order slot.
     pub order: Vec<u32>,
-    /// Cell of each array index (scratch of `bin`).
-    cell_of: Vec<u32>,
     /// Per-thread cell counts of the binning, then their first slots (`bin`).
     hist: Vec<u32>,
 }
 
 impl CellList {
+    /// Bytes of the buffers (cell starts, sort order, the binning's counts).
+    pub(crate) fn heap_bytes(&self) -> usize {
+        4 * (self.cell_start.capacity() + self.order.capacity() + self.hist.capacity())
+    }
+
     /// The cells of `grid`, for `n` particles (binned by `bin`).
     pub(crate) fn new(grid: Grid, n: usize) -> CellList {
         CellList {
@@ -75,7 +78,6 @@ impl CellList {
             strips: Strips::new(grid.ncx),
             cell_start: vec![0; grid.ncx * grid.ncy + 1],
             order: vec![0; n],
-            cell_of: vec![0; n],
             hist: Vec::new(),
         }
     }
@@ -91,21 +93,15 @@ impl CellList {
         let ncell = g.ncx * g.ncy;
         let parts = threads.clamp(1, n.max(1));
         let per = n.div_ceil(parts);
-        self.cell_of.resize(n, 0);
         self.order.resize(n, 0);
         self.hist.resize(parts * ncell, 0);
-        let (hp, cp) = (
-            SyncPtr(self.hist.as_mut_ptr()),
-            SyncPtr(self.cell_of.as_mut_ptr()),
-        );
+        let hp = SyncPtr(self.hist.as_mut_ptr());
         pool.for_each(parts, |p| {
             // SAFETY: part p owns row p of hist and the index range [p·per, (p+1)·per).
             let h = unsafe { std::slice::from_raw_parts_mut(hp.at(p * ncell), ncell) };
             h.fill(0);
             for i in p * per..((p + 1) * per).min(n) {
-                let c = g.cell(x[i], y[i]);
-                unsafe { *cp.at(i) = c as u32 };
-                h[c] += 1;
+                h[g.cell(x[i], y[i])] += 1;
             }
         });
         let mut next = 0u32;
@@ -122,13 +118,14 @@ impl CellList {
         // fresh pointers: the serial pass above borrowed hist mutably
         let hp = SyncPtr(self.hist.as_mut_ptr());
         let op = SyncPtr(self.order.as_mut_ptr());
-        let cell_of = &self.cell_of;
         pool.for_each(parts, |p| {
             // SAFETY: row p is part p's; the slots it hands out are disjoint from every other
             // part's (they are counted apart above) and lie below n.
             let h = unsafe { std::slice::from_raw_parts_mut(hp.at(p * ncell), ncell) };
             for i in p * per..((p + 1) * per).min(n) {
-                let c = cell_of[i] as usize;
+                // the cell again (the same operations as the count: the same cell), rather
+                // than 4 bytes per particle kept between rebuilds
+                let c = g.cell(x[i], y[i]);
                 unsafe { *op.at(h[c] as usize) = i as u32 };
                 h[c] += 1;
             }

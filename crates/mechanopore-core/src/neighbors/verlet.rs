@@ -107,6 +107,21 @@ fn image(d: f64, l: f64, h: f64) -> f64 {
 }
 
 impl VerletList {
+    /// Bytes of the list's buffers: (the pair lists, the cells and sort order).
+    pub(crate) fn heap_bytes(&self) -> (usize, usize) {
+        let lists = self
+            .strips
+            .iter()
+            .map(|s| 4 * (s.start.capacity() + s.j.capacity()))
+            .sum();
+        (lists, self.cells.heap_bytes())
+    }
+
+    /// Listed neighbours (entries of the pair lists, padding excluded).
+    pub(crate) fn entries(&self) -> usize {
+        self.strips.iter().map(|s| s.j.len() - PAD).sum()
+    }
+
     /// The list of a model for `n` particles (empty until `rebuild`).
     pub(crate) fn new(model: &Model, n: usize) -> VerletList {
         let cut = model.grid_cutoff();
@@ -158,7 +173,8 @@ impl VerletList {
     /// Sorts `st` into the cell order of its positions (`from_ref`: of its reference
     /// positions, which are kept) and lists the pairs; without `from_ref` the positions become
     /// the references. The caller re-indexes the identifiers (the arrays moved).
-    /// `simd` allows the AVX2 scan of the candidates (the list is the same either way).
+    /// `simd` allows the AVX2 scan of the candidates (the list is the same either way);
+    /// `scratch` is a buffer the re-sort gathers through (its contents are lost).
     pub(crate) fn rebuild(
         &mut self,
         pool: &Pool,
@@ -166,6 +182,7 @@ impl VerletList {
         st: &mut State,
         from_ref: bool,
         simd: bool,
+        scratch: &mut Vec<f64>,
     ) {
         if from_ref {
             self.cells.bin(pool, threads, &st.x_ref, &st.y_ref);
@@ -174,31 +191,56 @@ impl VerletList {
         }
         let order = &self.cells.order;
         if order.iter().enumerate().any(|(k, &i)| i as usize != k) {
-            st.permute(order);
+            st.permute_with(order, scratch);
         }
         if !from_ref {
             st.x_ref.clone_from(&st.x);
             st.y_ref.clone_from(&st.y);
         }
         let (xr, yr) = (st.x_ref.as_slice(), st.y_ref.as_slice());
-        let strips = self
-            .cells
+        // refilled in place: the lists keep their buffers from one rebuild to the next, so a
+        // rebuild neither holds two lists at once nor goes back to the allocator
+        let mut lists = std::mem::take(&mut self.strips);
+        lists.resize_with(self.cells.strips.len(), StripList::default);
+        self.cells
             .strips
-            .map(pool, |c0, c1| self.list_strip(c0, c1, xr, yr, simd));
-        self.strips = strips;
+            .for_each_mut(pool, &mut lists, |list, c0, c1| {
+                self.list_strip(list, c0, c1, xr, yr, simd)
+            });
+        self.strips = lists;
         self.rebuilds += 1;
     }
 
-    /// The list of the particles in cell columns [c0, c1) (positions of the rebuild).
-    fn list_strip(&self, c0: usize, c1: usize, x: &[f64], y: &[f64], simd: bool) -> StripList {
+    /// Refills `list` with the list of the particles in cell columns [c0, c1) (positions of
+    /// the rebuild).
+    fn list_strip(
+        &self,
+        list: &mut StripList,
+        c0: usize,
+        c1: usize,
+        x: &[f64],
+        y: &[f64],
+        simd: bool,
+    ) {
         let simd = simd && pairs::have_avx2();
         let g = self.cells.grid;
         let cs = &self.cells.cell_start;
         let (box_x, box_y, periodic_y) = (self.domain.lx, self.domain.ly, self.domain.periodic_y);
         let r2 = self.r_list * self.r_list;
         let (i0, i1) = (cs[c0 * g.ncy] as usize, cs[c1 * g.ncy] as usize);
-        let mut start = Vec::with_capacity(i1 - i0 + 1);
-        let mut j = Vec::with_capacity(10 * (i1 - i0) + PAD);
+        let StripList {
+            i0: l0,
+            i1: l1,
+            start,
+            j,
+        } = list;
+        (*l0, *l1) = (i0, i1);
+        start.clear();
+        j.clear();
+        start.reserve_exact(i1 - i0 + 1);
+        // about 7.5 neighbours per particle in the paper fluid (half the pairs within
+        // r_grid + skin); grown by at most an eighth at a time (`reserve_some`)
+        j.reserve_exact(8 * (i1 - i0) + PAD);
         for cx in c0..c1 {
             let (cxn, sxn) = if cx + 1 == g.ncx {
                 (0, box_x)
@@ -233,19 +275,32 @@ impl VerletList {
                 ];
                 for i in s0..s1 {
                     start.push(j.len() as u32);
-                    near(&mut j, x[i], y[i], x, y, i + 1, s1, r2, simd);
+                    near(j, x[i], y[i], x, y, i + 1, s1, r2, simd);
                     for (ncx, ncy, sx, sy) in stencil.into_iter().flatten() {
                         let n = ncx * g.ncy + ncy;
                         let (t0, t1) = (cs[n] as usize, cs[n + 1] as usize);
-                        near(&mut j, x[i] - sx, y[i] - sy, x, y, t0, t1, r2, simd);
+                        near(j, x[i] - sx, y[i] - sy, x, y, t0, t1, r2, simd);
                     }
                 }
             }
         }
         start.push(j.len() as u32);
         debug_assert_eq!(start.len(), i1 - i0 + 1);
+        reserve_some(j, PAD);
         j.extend([0; PAD]);
-        StripList { i0, i1, start, j }
+        // the buffers are kept for the next rebuild: no more than a quarter unused
+        if j.capacity() > j.len() + j.len() / 4 {
+            j.shrink_to(j.len() + j.len() / 8);
+        }
+    }
+}
+
+/// Makes room for `more` entries of `j`, growing its buffer by at least an eighth of its
+/// length at a time rather than doubling it (a list's buffers live as long as the list).
+#[inline(always)]
+fn reserve_some(j: &mut Vec<u32>, more: usize) {
+    if j.capacity() - j.len() < more {
+        j.reserve_exact(more.max(j.len() / 8));
     }
 }
 
@@ -271,6 +326,7 @@ fn near(
         k = unsafe { near_avx2(j, xi, yi, x, y, t0, t1, r2) };
     }
     let _ = simd;
+    reserve_some(j, t1.saturating_sub(k));
     for k in k..t1 {
         let (dx, dy) = (xi - x[k], yi - y[k]);
         if dx * dx + dy * dy < r2 {
@@ -295,7 +351,7 @@ unsafe fn near_avx2(
 ) -> usize {
     use std::arch::x86_64::*;
     assert!(t1 <= x.len() && t1 <= y.len());
-    j.reserve(t1.saturating_sub(t0) + LANES);
+    reserve_some(j, t1.saturating_sub(t0) + LANES);
     let (vxi, vyi, vr2) = (_mm256_set1_pd(xi), _mm256_set1_pd(yi), _mm256_set1_pd(r2));
     let p = j.as_mut_ptr();
     let mut len = j.len();

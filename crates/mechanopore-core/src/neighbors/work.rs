@@ -20,6 +20,12 @@ pub(crate) struct Work {
 }
 
 impl Work {
+    /// Bytes of the arrays' buffers (their capacities).
+    pub(crate) fn heap_bytes(&self) -> usize {
+        let v = [&self.vx, &self.vy, &self.spin, &self.fx, &self.fy, &self.tq];
+        8 * v.iter().map(|a| a.capacity()).sum::<usize>()
+    }
+
     /// The number of particles.
     pub(crate) fn len(&self) -> usize {
         self.vx.len()
