@@ -49,6 +49,16 @@ def _config(case: str, lx: float, ly: float, precision: str = "double") -> Any:
     return parse_config(data)
 
 
+#: The boxes of ``--sizes`` (FDPD with walls): N ≈ 10⁴, 10⁵ and 10⁶ at ρ = 3.
+SIZES = ((100.0, 33.0), (1000.0, 33.0), (2500.0, 133.0))
+
+
+def size_steps(steps: int, lx: float, ly: float) -> int:
+    """Timed steps of a ``--sizes`` box: ``steps`` scaled to the particle-steps of a 100 × 33
+    box, at least 20."""
+    return max(20, int(steps * 3300 // (lx * ly)))
+
+
 def _rss_bytes() -> int:
     with open("/proc/self/status") as fh:
         for line in fh:
@@ -230,8 +240,8 @@ def run_bench(
                 )
     size_rows: list[dict[str, Any]] = []
     if sizes:
-        for lx, ly in ((100.0, 33.0), (1000.0, 33.0), (2500.0, 133.0)):
-            r = time_engine("fdpd-walls", threads[0], max(20, steps // (lx * ly / 3300)), lx, ly)
+        for lx, ly in SIZES:
+            r = time_engine("fdpd-walls", threads[0], size_steps(steps, lx, ly), lx, ly)
             size_rows.append(r)
             console.print(
                 f"scaling N={r['N']} threads={threads[0]} "

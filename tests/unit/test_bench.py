@@ -81,3 +81,17 @@ def test_each_precision_is_timed_and_judged_apart(monkeypatch, tmp_path):
     assert "target dpd (mixed) >= 8x LAMMPS on 1 thread(s): 1.00x, NOT met" in lines
     assert any(line.startswith("target dpd 2 threads >= 1.8x 1 thread: 1.50x") for line in lines)
     assert not any("(mixed) 2 threads" in line for line in lines)
+
+
+def test_the_size_boxes_get_a_whole_number_of_steps():
+    """`mechanopore bench --sizes` once passed a float step count to the engine (a
+    traceback): each box gets a whole number of steps, about the particle-steps of the
+    smallest box, at least 20."""
+    from mechanopore import bench
+
+    for lx, ly in bench.SIZES:
+        n = bench.size_steps(1000, lx, ly)
+        assert isinstance(n, int) and n >= 20
+    assert bench.size_steps(1000, 100.0, 33.0) == 1000
+    assert bench.size_steps(1000, 1000.0, 33.0) == 100
+    assert bench.size_steps(10, 2500.0, 133.0) == 20
