@@ -25,21 +25,29 @@ pub struct State {
     pub y_ref: Vec<f64>,
 }
 
+/// The ten f64 arrays of a state, in one fixed order, borrowed with `&` or `&mut`:
+/// `floats!(self, &mut)`.
+macro_rules! floats {
+    ($s:ident, $($borrow:tt)+) => {
+        [
+            $($borrow)+ $s.x,
+            $($borrow)+ $s.y,
+            $($borrow)+ $s.vx,
+            $($borrow)+ $s.vy,
+            $($borrow)+ $s.spin,
+            $($borrow)+ $s.fx,
+            $($borrow)+ $s.fy,
+            $($borrow)+ $s.torque,
+            $($borrow)+ $s.x_ref,
+            $($borrow)+ $s.y_ref,
+        ]
+    };
+}
+
 impl State {
     /// Gives back what the arrays' buffers hold beyond their lengths.
     pub fn shrink_to_fit(&mut self) {
-        for v in [
-            &mut self.x,
-            &mut self.y,
-            &mut self.vx,
-            &mut self.vy,
-            &mut self.spin,
-            &mut self.fx,
-            &mut self.fy,
-            &mut self.torque,
-            &mut self.x_ref,
-            &mut self.y_ref,
-        ] {
+        for v in floats!(self, &mut) {
             v.shrink_to_fit();
         }
         self.id.shrink_to_fit();
@@ -48,19 +56,7 @@ impl State {
 
     /// Bytes of the arrays' buffers (their capacities).
     pub fn heap_bytes(&self) -> usize {
-        let f = [
-            &self.x,
-            &self.y,
-            &self.vx,
-            &self.vy,
-            &self.spin,
-            &self.fx,
-            &self.fy,
-            &self.torque,
-            &self.x_ref,
-            &self.y_ref,
-        ];
-        8 * f.iter().map(|v| v.capacity()).sum::<usize>()
+        8 * floats!(self, &).iter().map(|v| v.capacity()).sum::<usize>()
             + 4 * self.id.capacity()
             + self.kind.capacity()
     }
@@ -160,23 +156,11 @@ impl State {
             let new: Vec<T> = order.iter().map(|&i| v[i as usize]).collect();
             *v = new;
         }
-        let refs = !self.x_ref.is_empty();
-        for v in [
-            &mut self.x,
-            &mut self.y,
-            &mut self.vx,
-            &mut self.vy,
-            &mut self.spin,
-            &mut self.fx,
-            &mut self.fy,
-            &mut self.torque,
-        ]
-        .into_iter()
-        .chain(
-            refs.then_some([&mut self.x_ref, &mut self.y_ref])
-                .into_iter()
-                .flatten(),
-        ) {
+        for v in floats!(self, &mut) {
+            // the reference positions may be absent (empty)
+            if v.is_empty() {
+                continue;
+            }
             scratch.clear();
             scratch.extend(order.iter().map(|&i| v[i as usize]));
             std::mem::swap(v, scratch);
