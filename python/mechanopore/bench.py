@@ -96,7 +96,10 @@ def time_engine(
         "seconds": secs,
         "ns_per_particle_step": secs * 1e9 / (n * steps),
         "kin_x": th["kin_x"],
+        # growth of this process's RSS (with what the allocator keeps of the construction)
         "bytes_per_particle": rss / n,
+        # the engine's own buffers (their capacities)
+        "buffer_bytes_per_particle": sum(b for _, b in e.heap_bytes()) / n,
     }
 
 
@@ -246,7 +249,8 @@ def run_bench(
             console.print(
                 f"scaling N={r['N']} threads={threads[0]} "
                 f"ns_per_particle_step={r['ns_per_particle_step']:.1f} "
-                f"bytes_per_particle={r['bytes_per_particle']:.0f}"
+                f"bytes_per_particle={r['bytes_per_particle']:.0f} "
+                f"buffer_bytes_per_particle={r['buffer_bytes_per_particle']:.0f}"
             )
     for line in target_lines(rows, capsule_rows, size_rows):
         console.print(line)
@@ -310,8 +314,11 @@ def target_lines(
     if size_rows:
         big = max(size_rows, key=lambda r: r["N"])
         got = big["bytes_per_particle"]
+        buffers = big.get("buffer_bytes_per_particle")
         out.append(
             f"target <= {MEMORY_TARGET_B:g} B per particle at N = {big['N']}: {got:.0f} B, "
             f"{verdict(got <= MEMORY_TARGET_B)}"
+            # the RSS growth is judged; the engine's own buffers are said beside it
+            + (f" (RSS growth; the engine's buffers {buffers:.0f} B)" if buffers else "")
         )
     return out

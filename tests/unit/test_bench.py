@@ -37,6 +37,12 @@ def test_targets_are_judged_from_the_measured_rows():
     )
     assert "target capsule transit step <= 50 ns on 1 thread: 55.0 ns, NOT met" in lines
     assert "target <= 200 B per particle at N = 997500: 184 B, met" in lines
+    # with the engine's buffers measured, they are said beside the judged RSS growth
+    sizes[-1]["buffer_bytes_per_particle"] = 181.0
+    assert (
+        "target <= 200 B per particle at N = 997500: 184 B, met "
+        "(RSS growth; the engine's buffers 181 B)"
+    ) in target_lines(rows, caps, sizes)
     # nothing is said of what was not measured (no LAMMPS row for fdpd-walls, one thread count)
     assert not any("fdpd-walls >= 5x" in line or "fdpd-walls 2 threads" in line for line in lines)
 

@@ -266,6 +266,12 @@ impl Engine {
         (a.into_pyarray(py), b.into_pyarray(py), c.into_pyarray(py))
     }
 
+    /// The bytes of the engine's per-particle buffers by part (their capacities): state,
+    /// workspace, pair lists, cells, identifiers, capsule table, wall flags.
+    fn heap_bytes(&self) -> Vec<(&'static str, usize)> {
+        self.inner.heap_bytes()
+    }
+
     /// Reflections off impermeable membranes since this engine was built:
     /// (reflections, of which needed a fallback position, particles left on the wrong side).
     fn membrane_bounces(&self) -> (u64, u64, u64) {
