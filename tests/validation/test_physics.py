@@ -234,7 +234,12 @@ def pair_noise_stats(noise: str, steps: int, seed: int = 7) -> dict:
             torque_err,
             float(np.max(np.abs(tq[:npair] - expect) + np.abs(tq[npair:] - expect))) / scale,
         )
-    out = {"draws": fpar.size, "mom_err": mom_err, "torque_err": torque_err}
+    out = {
+        "draws": fpar.size,
+        "mom_err": mom_err,
+        "torque_err": torque_err,
+        "precision": md["pair_precision"],
+    }
     sigma2_dt = 2.0 * KBT * 45.0 / md["dt"]
     for rr in PAIR_R:
         sel = np.isclose(r, rr)
@@ -270,9 +275,12 @@ def check_pair_noise(noise: str, steps: int, tol: float) -> None:
         torque_err=st["torque_err"],
         wall_s=wall,
     )
-    # F_ji = −F_ij (the pair shares ξ1, ξ2) and τ_i = τ_j = −½ r_ij × F_ij, to round-off
+    # F_ji = −F_ij (the pair shares ξ1, ξ2: exact, the one f32 or f64 force is added with
+    # both signs) and τ_i = τ_j = −½ r_ij × F_ij to the round-off of the pair arithmetic: the
+    # kernel's torque comes from its own r_ij, rounded to f32 in mixed precision (ε = 6e-8, a
+    # few ulps of it; measured 3.1e-8 and 3.8e-8), f64 in double
     assert st["mom_err"] < 1e-12
-    assert st["torque_err"] < 1e-12
+    assert st["torque_err"] < (1e-6 if st["precision"] == "mixed" else 1e-12)
     for rr in PAIR_R:
         s = st[rr]
         assert abs(s["var_par"] - 1.0) < tol, (rr, s)
