@@ -142,16 +142,12 @@ impl State {
         Ok(())
     }
 
-    /// Reorders every array by `order` (new position k holds old particle order[k]).
-    pub fn permute(&mut self, order: &[u32]) {
-        self.permute_with(order, &mut Vec::new());
-    }
-
-    /// [`State::permute`] through `scratch`, whose contents are lost: each f64 array is
+    /// Reorders every array by `order` (new position k holds old particle order[k]) through
+    /// `scratch`, whose contents are lost: each f64 array is
     /// gathered into it and the two buffers are swapped, so a re-sort allocates nothing once
     /// `scratch` has grown to the state's length (the engine lends its force workspace, which
     /// the next force evaluation overwrites anyway).
-    pub fn permute_with(&mut self, order: &[u32], scratch: &mut Vec<f64>) {
+    pub fn permute(&mut self, order: &[u32], scratch: &mut Vec<f64>) {
         fn p<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
             let new: Vec<T> = order.iter().map(|&i| v[i as usize]).collect();
             *v = new;

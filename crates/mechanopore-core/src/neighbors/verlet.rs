@@ -191,7 +191,7 @@ impl VerletList {
         }
         let order = &self.cells.order;
         if order.iter().enumerate().any(|(k, &i)| i as usize != k) {
-            st.permute_with(order, scratch);
+            st.permute(order, scratch);
         }
         if !from_ref {
             st.x_ref.clone_from(&st.x);
