@@ -7,7 +7,7 @@ System (the LAMMPS deck in ``shared/bench/lammps``): 300 × 40 rc, ρ = 3 (N = 3
 - ``fdpd``: full FDPD (γ⊥ = 45, spins), periodic;
 - ``fdpd-walls``: full FDPD in the paper's straight channel (walls y = 0, 40), f = 0.06.
 
-``--precision double,mixed`` times each case with the pair kernel in each precision
+``--precision mixed,double`` times each case with the pair kernel in each precision
 (``integrator.pair_precision``; physics.md §3.1), back to back on the same system.
 
 ``--capsule`` adds a capsule transit step: the paper's W = 12 constriction, f = 0.06, the capsule
@@ -28,12 +28,15 @@ import time
 from pathlib import Path
 from typing import Any
 
-from mechanopore.config import parse_config
+from mechanopore.config import IntegratorConfig, parse_config
 from mechanopore.engine import make_engine, run_steps, soft_start, state_of
 from mechanopore.simulation import initial_state
 
+#: The pair precision a run gets when its configuration names none (``integrator.pair_precision``).
+DEFAULT_PRECISION: str = IntegratorConfig.model_fields["pair_precision"].default
 
-def _config(case: str, lx: float, ly: float, precision: str = "double") -> Any:
+
+def _config(case: str, lx: float, ly: float, precision: str = DEFAULT_PRECISION) -> Any:
     channel = {
         "kind": "straight" if case == "fdpd-walls" else "periodic",
         "length": lx,
@@ -73,7 +76,7 @@ def time_engine(
     steps: int,
     lx: float = 300.0,
     ly: float = 40.0,
-    precision: str = "double",
+    precision: str = DEFAULT_PRECISION,
 ) -> dict[str, Any]:
     """ns per particle-step of one case, the pair kernel in ``precision``."""
     cfg = _config(case, lx, ly, precision)
@@ -198,7 +201,7 @@ def run_bench(
     sizes: bool,
     console: Any,
     capsule: bool = False,
-    precisions: tuple[str, ...] = ("double",),
+    precisions: tuple[str, ...] = (DEFAULT_PRECISION,),
 ) -> int:
     """Prints a table of ns per particle-step and ratios to LAMMPS; returns an exit code.
     Each case runs once per pair precision in ``precisions``."""
@@ -279,24 +282,25 @@ def target_lines(
 
     def label(case: str, precision: str) -> str:
         # the default precision keeps the plain case name
-        return case if precision == "double" else f"{case} ({precision})"
+        return case if precision == DEFAULT_PRECISION else f"{case} ({precision})"
 
     out = []
     for case, want in SPEEDUP_TARGETS:
         for r in rows:
             if r.get("case") == case and "speedup_vs_lammps_dpd" in r:
                 got = r["speedup_vs_lammps_dpd"]
+                name = label(case, r.get("precision", DEFAULT_PRECISION))
                 out.append(
-                    f"target {label(case, r.get('precision', 'double'))} >= {want:g}x LAMMPS on "
+                    f"target {name} >= {want:g}x LAMMPS on "
                     f"{r['threads']} thread(s): {got:.2f}x, {verdict(got >= want)}"
                 )
-    precisions = list(dict.fromkeys(r.get("precision", "double") for r in rows))
+    precisions = list(dict.fromkeys(r.get("precision", DEFAULT_PRECISION) for r in rows))
     for case in ("dpd", "fdpd-walls"):
         for precision in precisions:
             by_t = {
                 r.get("threads"): r["ns_per_particle_step"]
                 for r in rows
-                if r.get("case") == case and r.get("precision", "double") == precision
+                if r.get("case") == case and r.get("precision", DEFAULT_PRECISION) == precision
             }
             if 1 in by_t and 2 in by_t:
                 got = by_t[1] / by_t[2]

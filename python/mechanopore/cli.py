@@ -515,9 +515,10 @@ def bench(
         False, "--capsule", help="Also a W = 12 capsule transit step per membrane."
     ),
     precision: str = typer.Option(
-        "double",
+        "mixed",
         "--precision",
-        help="Comma-separated pair precisions to time each case in (double, mixed).",
+        help="Comma-separated pair precisions to time each case in (mixed, double; the first is "
+        "the configuration's default).",
     ),
 ) -> None:
     """Time the engine (ns per particle-step) beside LAMMPS on the same 2D DPD fluid."""

@@ -449,11 +449,12 @@ class IntegratorConfig(_Section):
         ),
     )
     pair_precision: Literal["double", "mixed"] = Field(
-        "double",
+        "mixed",
         description=(
-            "[C] arithmetic of the particle-pair kernel: 'double' (f64) or 'mixed' (f32 kernel, "
-            "forces summed and particles integrated in f64; physics.md §3.1). Both are bitwise "
-            "reproducible; double stays the default pending the long validation."
+            "[C] arithmetic of the particle-pair kernel: 'mixed' (f32 kernel, forces summed and "
+            "particles integrated in f64) or 'double' (f64); physics.md §3.1. Both are bitwise "
+            "reproducible; mixed is the default since the long validation passes with it "
+            "(docs/decisions.md)."
         ),
     )
     spin: bool = Field(True, description="Integrate particle spins (False = standard DPD).")

@@ -6,9 +6,11 @@ The hashes were first taken at commit 751498b (trajectory version 2), before the
 its observers replaced the two engine loops of ``Simulation`` and ``run_transit``; they held
 after. They were re-pinned for trajectory version 3 (the Verlet neighbour list); the transit's
 frame times, steps and inside counts kept their hashes, the bead and centre positions did not.
-They change only with the engine's trajectory (re-pin them together with
-``crates/mechanopore-core/tests/fingerprint.rs`` and a ``TRAJECTORY_VERSION`` bump) or with a
-deliberate change of the protocol, said in docs/decisions.md."""
+When ``integrator.pair_precision`` became ``"mixed"`` by default, the pins of the double
+kernel were kept (the runs name it) and those of the mixed kernel, the default, were added:
+each precision's bits are pinned. They change only with the engine's trajectory (re-pin them
+together with ``crates/mechanopore-core/tests/fingerprint.rs`` and a ``TRAJECTORY_VERSION``
+bump) or with a deliberate change of the protocol, said in docs/decisions.md."""
 
 from __future__ import annotations
 
@@ -24,14 +26,28 @@ from mechanopore.simulation import Simulation
 from mechanopore.studies.paper import study_runs
 
 TRANSIT_PINS = {
-    "time": "8dd490c89ff527c7",
-    "step": "e26aeac9304893d7",
-    "beads": "ab97a083b091c62c",
-    "centre": "aaa36e91ad9e9bfb",
-    "n_inside": "c0789c317b1c392f",
-    "n_wrong_side": "ddaa86e8c6cd19b5",
+    "double": {
+        "time": "8dd490c89ff527c7",
+        "step": "e26aeac9304893d7",
+        "beads": "ab97a083b091c62c",
+        "centre": "aaa36e91ad9e9bfb",
+        "n_inside": "c0789c317b1c392f",
+        "n_wrong_side": "ddaa86e8c6cd19b5",
+    },
+    "mixed": {
+        "time": "8dd490c89ff527c7",
+        "step": "e26aeac9304893d7",
+        "beads": "eb1efe4f184c18dd",
+        "centre": "de88f0bfda4581e8",
+        "n_inside": "c0789c317b1c392f",
+        "n_wrong_side": "ddaa86e8c6cd19b5",
+    },
 }
-RUN_PINS = {"thermo": "ea93d77b193120b8", "x": "a2a76ca8a4133d4b", "fields": "8e67a3aba3e0e99d"}
+RUN_PINS = {
+    "double": {"thermo": "ea93d77b193120b8", "x": "a2a76ca8a4133d4b", "fields": "8e67a3aba3e0e99d"},
+    "mixed": {"thermo": "8392418eec8db422", "x": "a6ab29d581dad254", "fields": "8650e6cf69ec07de"},
+}
+PRECISIONS = pytest.mark.parametrize("precision", ["double", "mixed"])
 
 
 def _h(data: bytes) -> str:
@@ -43,19 +59,22 @@ pytestmark = pytest.mark.skipif(
 )
 
 
-def test_quick_study_transit_is_pinned(tmp_path):
+@PRECISIONS
+def test_quick_study_transit_is_pinned(tmp_path, precision):
     """The quick study's W = 3.2 transit, 600 steps (31 frames), seed 1."""
     run = [r for r in study_runs(quick=True, seeds=1) if r.series == "constriction"][0]
     data = dict(run.config)
     data["protocol"] = dict(data["protocol"], max_transit_steps=600)
+    data["integrator"] = dict(data.get("integrator", {}), pair_precision=precision)
     s = run_transit(parse_config(data), tmp_path / "t", seed=1, flow_cache=tmp_path / "cache")
     assert s["frames"] == 31
     with np.load(tmp_path / "t" / "capsule.npz") as z:
-        got = {k: _h(np.ascontiguousarray(z[k]).tobytes()) for k in TRANSIT_PINS}
-    assert got == TRANSIT_PINS
+        got = {k: _h(np.ascontiguousarray(z[k]).tobytes()) for k in TRANSIT_PINS["double"]}
+    assert got == TRANSIT_PINS[precision], got
 
 
-def test_run_with_an_impermeable_capsule_is_pinned(tmp_path):
+@PRECISIONS
+def test_run_with_an_impermeable_capsule_is_pinned(tmp_path, precision):
     """``mechanopore run`` of a small constriction with an impermeable capsule: thermo.csv,
     the final positions and the binned fields, with checkpoints and frames on the way."""
     cfg = parse_config(
@@ -78,6 +97,7 @@ def test_run_with_an_impermeable_capsule_is_pinned(tmp_path):
                 "membrane": "impermeable",
             },
             "flow": {"body_force": 0.05},
+            "integrator": {"pair_precision": precision},
             "protocol": {"target_x": 50},
             "run": {
                 "steps": 400,
@@ -97,4 +117,4 @@ def test_run_with_an_impermeable_capsule_is_pinned(tmp_path):
         got["x"] = _h(z["x"].tobytes())
     with np.load(out / "fields.npz") as z:
         got["fields"] = _h(z["sums"].tobytes())
-    assert got == RUN_PINS
+    assert got == RUN_PINS[precision], got

@@ -48,15 +48,15 @@ def test_targets_are_judged_from_the_measured_rows():
 
 
 def test_each_precision_is_timed_and_judged_apart(monkeypatch, tmp_path):
-    """``--precision double,mixed``: every case runs in both, and a mixed row's target line says
-    its precision (the double rows keep the plain case name)."""
+    """``--precision double,mixed``: every case runs in both, and a double row's target line says
+    its precision (the rows in the default precision, mixed, keep the plain case name)."""
     from rich.console import Console
 
     from mechanopore import bench
 
     calls = []
 
-    def fake(case, threads, steps, lx=300.0, ly=40.0, precision="double"):
+    def fake(case, threads, steps, lx=300.0, ly=40.0, precision="mixed"):
         calls.append((case, precision))
         return {
             "case": case,
@@ -83,10 +83,25 @@ def test_each_precision_is_timed_and_judged_apart(monkeypatch, tmp_path):
         for p, t, ns in (("double", 1, 30.0), ("mixed", 1, 27.0), ("double", 2, 20.0))
     ]
     lines = bench.target_lines(rows, [], [])
-    assert "target dpd >= 8x LAMMPS on 1 thread(s): 0.90x, NOT met" in lines
-    assert "target dpd (mixed) >= 8x LAMMPS on 1 thread(s): 1.00x, NOT met" in lines
-    assert any(line.startswith("target dpd 2 threads >= 1.8x 1 thread: 1.50x") for line in lines)
-    assert not any("(mixed) 2 threads" in line for line in lines)
+    assert "target dpd (double) >= 8x LAMMPS on 1 thread(s): 0.90x, NOT met" in lines
+    assert "target dpd >= 8x LAMMPS on 1 thread(s): 1.00x, NOT met" in lines
+    assert any(
+        line.startswith("target dpd (double) 2 threads >= 1.8x 1 thread: 1.50x") for line in lines
+    )
+    assert not any(line.startswith("target dpd 2 threads") for line in lines)
+
+
+def test_the_bench_times_the_configuration_default_precision():
+    """`mechanopore bench` with no --precision times the precision a run gets by default."""
+    import inspect
+
+    from mechanopore import bench, cli
+    from mechanopore.config import parse_config
+
+    default = parse_config({}).integrator.pair_precision
+    assert bench.DEFAULT_PRECISION == default == "mixed"
+    option = inspect.signature(cli.bench).parameters["precision"].default
+    assert option.default == default
 
 
 def test_the_size_boxes_get_a_whole_number_of_steps():

@@ -89,7 +89,7 @@ def test_defaults_are_the_papers_values():
     assert cfg.integrator.dt == 0.005
     assert cfg.integrator.lambda_ == 0.5
     assert cfg.integrator.noise == "uniform"
-    assert cfg.integrator.pair_precision == "double"
+    assert cfg.integrator.pair_precision == "mixed"
     assert cfg.integrator.spin is True
     assert cfg.flow.body_force == 0.06
     assert cfg.flow.body_force_y == 0.0
@@ -306,7 +306,7 @@ def test_engine_model_straight():
     assert model["body_force"] == [0.06, 0.0]
     assert model["lambda"] == 0.5
     assert model["noise"] == "uniform" and model["spin"] is True
-    assert model["pair_precision"] == "double"
+    assert model["pair_precision"] == "mixed"
     assert model["pairs"][0] == {
         "kind_a": "fluid",
         "kind_b": "fluid",
@@ -464,13 +464,17 @@ def test_the_stored_hashes_do_not_move_when_a_neutral_field_is_added():
     """Finished rows and caches are found by hashes of the configuration. A field added with a
     default that reproduces the bits of before (config.HASH_NEUTRAL) must not move them, or every
     study and sweep folder would refuse its finished runs and every cache would be recomputed.
-    Pinned: the W = 12 transit's keys as they were before `integrator.pair_precision` existed
-    (they move, rightly, with TRAJECTORY_VERSION or with any change of the physics)."""
+    Pinned: the W = 12 transit's keys as they were before `integrator.pair_precision` existed,
+    when every run was double (they move, rightly, with TRAJECTORY_VERSION or with any change of
+    the physics). Since the default became mixed, a run that names "double" keeps them."""
     from mechanopore import _core
     from mechanopore.protocols.transit import flow_cache_key, quiescent_cache_key
     from mechanopore.studies.rows import config_hash
 
-    data = {"channel": {"kind": "constriction", "constriction_width": 12.0}}
+    data = {
+        "channel": {"kind": "constriction", "constriction_width": 12.0},
+        "integrator": {"pair_precision": "double"},
+    }
     cfg = parse_config(data | {"capsule": {"enabled": True}})
     keys = (
         flow_cache_key(cfg),
@@ -480,8 +484,7 @@ def test_the_stored_hashes_do_not_move_when_a_neutral_field_is_added():
     if _core.TRAJECTORY_VERSION == 3:
         assert keys == ("741075fa286928c9", "288b7b23890d0310", "d3072aa46c4aaeae")
     # a value that is not the neutral one is hashed
-    mixed = parse_config(
-        data | {"capsule": {"enabled": True}, "integrator": {"pair_precision": "mixed"}}
-    )
+    mixed = parse_config(data | {"capsule": {"enabled": True}, "integrator": {}})
+    assert mixed.integrator.pair_precision == "mixed"
     assert flow_cache_key(mixed) != keys[0] and quiescent_cache_key(mixed) != keys[1]
     assert config_hash(mixed.model_dump(mode="json", by_alias=True)) != keys[2]
