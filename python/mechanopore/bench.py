@@ -114,6 +114,43 @@ def lammps_runner() -> Path | None:
     return cand if cand.exists() else None
 
 
+def lammps_home() -> Path:
+    """The folder where the shared runner keeps its LAMMPS (run.sh's rule): $LAMMPS_BENCH_HOME,
+    else $XDG_CACHE_HOME/mechanopore-lammps, else ~/.cache/mechanopore-lammps."""
+    env = os.environ.get("LAMMPS_BENCH_HOME")
+    if env:
+        return Path(env)
+    cache = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(cache) / "mechanopore-lammps"
+
+
+def lammps_binary() -> Path | None:
+    """A LAMMPS executable to run input decks with: $MECHANOPORE_LAMMPS_BINARY, else the ``lmp``
+    of the package that the shared runner installs under :func:`lammps_home` (``venv/lib/
+    python3*/site-packages/lammps/lmp``), else None. Nothing is installed here: run the runner
+    once (``make bench``) to install it. Start it with :func:`lammps_env`'s environment."""
+    env = os.environ.get("MECHANOPORE_LAMMPS_BINARY")
+    if env:
+        return Path(env) if Path(env).is_file() else None
+    for cand in sorted((lammps_home() / "venv" / "lib").glob("python3*/site-packages/lammps/lmp")):
+        if cand.is_file() and os.access(cand, os.X_OK):
+            return cand
+    return None
+
+
+def lammps_env(binary: Path, threads: int = 1) -> dict[str, str]:
+    """The environment to start ``binary`` in: the calling one with ``threads`` OpenMP threads
+    and, for the runner's package, its virtual environment's ``lib`` folder (the MPI library the
+    wheel links to) first on LD_LIBRARY_PATH."""
+    env = dict(os.environ, OMP_NUM_THREADS=str(threads))
+    # <venv>/lib/python3.x/site-packages/lammps/lmp -> <venv>/lib
+    up = binary.resolve().parents
+    if len(up) > 3 and up[0].name == "lammps" and up[3].name == "lib":
+        old = env.get("LD_LIBRARY_PATH")
+        env["LD_LIBRARY_PATH"] = str(up[3]) + (f":{old}" if old else "")
+    return env
+
+
 def time_lammps(threads: int, steps: int) -> dict[str, Any] | None:
     runner = lammps_runner()
     if runner is None:

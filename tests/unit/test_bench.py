@@ -101,3 +101,35 @@ def test_the_size_boxes_get_a_whole_number_of_steps():
     assert bench.size_steps(1000, 100.0, 33.0) == 1000
     assert bench.size_steps(1000, 1000.0, 33.0) == 100
     assert bench.size_steps(10, 2500.0, 133.0) == 20
+
+
+def test_lammps_binary_follows_the_runners_folder_rule(monkeypatch, tmp_path):
+    """``lammps_binary`` finds the ``lmp`` that run.sh installs under $LAMMPS_BENCH_HOME (else
+    $XDG_CACHE_HOME/mechanopore-lammps), an explicit $MECHANOPORE_LAMMPS_BINARY first; and
+    ``lammps_env`` puts that virtual environment's lib folder on LD_LIBRARY_PATH."""
+    from mechanopore import bench
+
+    monkeypatch.delenv("MECHANOPORE_LAMMPS_BINARY", raising=False)
+    monkeypatch.delenv("LAMMPS_BENCH_HOME", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    assert bench.lammps_home() == tmp_path / "cache" / "mechanopore-lammps"
+    assert bench.lammps_binary() is None
+    monkeypatch.setenv("LAMMPS_BENCH_HOME", str(tmp_path / "home"))
+    assert bench.lammps_home() == tmp_path / "home"
+    lmp = tmp_path / "home" / "venv" / "lib" / "python3.11" / "site-packages" / "lammps" / "lmp"
+    lmp.parent.mkdir(parents=True)
+    lmp.write_text("#!/bin/sh\n")
+    assert bench.lammps_binary() is None  # not executable
+    lmp.chmod(0o755)
+    assert bench.lammps_binary() == lmp
+    monkeypatch.setenv("LD_LIBRARY_PATH", "/elsewhere")
+    env = bench.lammps_env(lmp, threads=2)
+    lib = (tmp_path / "home" / "venv" / "lib").resolve()
+    assert env["LD_LIBRARY_PATH"] == f"{lib}:/elsewhere" and env["OMP_NUM_THREADS"] == "2"
+    other = tmp_path / "bin" / "lmp"
+    monkeypatch.setenv("MECHANOPORE_LAMMPS_BINARY", str(other))
+    assert bench.lammps_binary() is None  # named but absent
+    other.parent.mkdir()
+    other.write_text("")
+    assert bench.lammps_binary() == other
+    assert bench.lammps_env(other)["LD_LIBRARY_PATH"] == "/elsewhere"
