@@ -34,6 +34,7 @@ use crate::neighbors::verlet::{PairSetup, VerletList};
 use crate::neighbors::work::Work;
 use crate::observe::{self, Fields, Thermo};
 use crate::oracle;
+use crate::pairs;
 use crate::parallel::{Pool, SyncPtr};
 use crate::state::State;
 use crate::walls::Walls;
@@ -398,6 +399,7 @@ impl Engine {
             wall_velocity: &wall_velocity,
             bouncer: &self.bouncer,
             far: has_walls.then_some(SyncPtr(self.far_from_walls.as_mut_ptr())),
+            avx512: self.simd && pairs::simd_path() == pairs::SimdPath::Avx512,
         };
         let candidates = drift.run(&self.pool, &mut self.st, &mut self.crossings)?;
         if self.bouncer.is_active() {

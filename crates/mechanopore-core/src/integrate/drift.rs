@@ -6,6 +6,15 @@
 //! walls it also records, per particle, whether the wall cell of its new position has no
 //! candidate segment (`far`): the wall force of such a particle is the body force alone, which
 //! `forces/wall.rs` then adds without the wall search.
+//!
+//! **Vector path.** Between walls (not periodic in y) on the AVX-512 path, eight consecutive
+//! particles are drifted at once when all eight are the plain case: a step within the limit,
+//! the new position inside the box along x (no wrap) and within the fluid band along y, in a
+//! cell with no candidate segment that is not solid (`Walls::quiet`). For those the scalar code
+//! crosses no wall, wraps nothing and raises no error, so the result is the same IEEE operations
+//! (Δt v + ½ Δt² F/m as two products and a sum, no FMA; the cell by a correctly rounded division
+//! and truncation), the flag far = 1, and the same bounce-back candidates in index order. Any
+//! other group of eight goes through the scalar code, particle by particle.
 
 use super::StatePtrs;
 use crate::domain::Domain;
@@ -39,6 +48,70 @@ pub(crate) struct Drift<'a> {
     /// With walls: one flag per particle, set to 1 where the wall cell of the new position has
     /// no candidate segment (`Walls::has_candidates`), else 0 (valid only if the drift succeeds).
     pub far: Option<SyncPtr<u8>>,
+    /// Whether the AVX-512 path may be taken (the CPU has it and the engine's SIMD is allowed).
+    pub avx512: bool,
+}
+
+/// The constants of the vector drift of eight plain particles (`drift8`).
+#[cfg(target_arch = "x86_64")]
+struct Plain<'a> {
+    dt: f64,
+    half_dt2_m: f64,
+    max_disp2: f64,
+    lx: f64,
+    ly: f64,
+    /// The wall cells: width, height, count along x and y, and `Walls::quiet`.
+    csx: f64,
+    csy: f64,
+    ncx: i32,
+    ncy: i32,
+    quiet: &'a [i32],
+}
+
+/// Drifts particles `i..i + 8` into `nx`, `ny` if all eight are the plain case of the module
+/// docs (then returns true, having written nothing else); otherwise returns false.
+///
+/// # Safety
+/// The CPU has AVX-512F; `i + 8` is at most the length of every array of `p`, and no other
+/// task writes these indices.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn drift8(c: &Plain, p: &StatePtrs, i: usize, nx: &mut [f64; 8], ny: &mut [f64; 8]) -> bool {
+    use std::arch::x86_64::*;
+    let ld = |a: SyncPtr<f64>| _mm512_loadu_pd(a.at(i));
+    let (x, y, vx, vy, fx, fy) = (ld(p.x), ld(p.y), ld(p.vx), ld(p.vy), ld(p.fx), ld(p.fy));
+    let (dt, h) = (_mm512_set1_pd(c.dt), _mm512_set1_pd(c.half_dt2_m));
+    // the scalar `dt * vx + half_dt2_m * fx`, operation by operation
+    let ddx = _mm512_add_pd(_mm512_mul_pd(dt, vx), _mm512_mul_pd(h, fx));
+    let ddy = _mm512_add_pd(_mm512_mul_pd(dt, vy), _mm512_mul_pd(h, fy));
+    let d2 = _mm512_add_pd(_mm512_mul_pd(ddx, ddx), _mm512_mul_pd(ddy, ddy));
+    let px = _mm512_add_pd(x, ddx);
+    let py = _mm512_add_pd(y, ddy);
+    // a step within the limit (false for NaN), no wrap along x, inside the fluid band along y
+    let ok = _mm512_cmp_pd_mask::<_CMP_LE_OQ>(d2, _mm512_set1_pd(c.max_disp2))
+        & _mm512_cmp_pd_mask::<_CMP_GE_OQ>(px, _mm512_setzero_pd())
+        & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(px, _mm512_set1_pd(c.lx))
+        & _mm512_cmp_pd_mask::<_CMP_GE_OQ>(py, _mm512_set1_pd(-1.0))
+        & _mm512_cmp_pd_mask::<_CMP_LE_OQ>(py, _mm512_set1_pd(c.ly + 1.0));
+    if ok != 0xFF {
+        return false;
+    }
+    // `Walls::cell_of`: px ≥ 0 and py ≥ −1 here, so the truncations are small and the clamps
+    // are those of the scalar code
+    let zero = _mm256_setzero_si256();
+    let cx = _mm512_cvttpd_epi32(_mm512_div_pd(px, _mm512_set1_pd(c.csx)));
+    let cy = _mm512_cvttpd_epi32(_mm512_div_pd(py, _mm512_set1_pd(c.csy)));
+    let cx = _mm256_min_epi32(_mm256_max_epi32(cx, zero), _mm256_set1_epi32(c.ncx - 1));
+    let cy = _mm256_min_epi32(_mm256_max_epi32(cy, zero), _mm256_set1_epi32(c.ncy - 1));
+    let cell = _mm256_add_epi32(_mm256_mullo_epi32(cx, _mm256_set1_epi32(c.ncy)), cy);
+    // SAFETY: every cell index is clamped into the grid, which `quiet` covers.
+    let q = _mm256_i32gather_epi32::<4>(c.quiet.as_ptr(), cell);
+    if _mm256_movemask_epi8(_mm256_cmpeq_epi32(q, zero)) != 0 {
+        return false;
+    }
+    _mm512_storeu_pd(nx.as_mut_ptr(), px);
+    _mm512_storeu_pd(ny.as_mut_ptr(), py);
+    true
 }
 
 impl Drift<'_> {
@@ -62,16 +135,70 @@ impl Drift<'_> {
             wall_velocity,
             bouncer,
             far,
+            avx512,
         } = *self;
         let (ly, periodic_y) = (domain.ly, domain.periodic_y);
         let bouncing = bouncer.is_active();
         let n = st.len();
         let p = StatePtrs::new(st);
         let ids = &st.id;
+        #[cfg(target_arch = "x86_64")]
+        let plain = (avx512 && has_walls && !periodic_y && far.is_some()).then(|| {
+            let (csx, csy, ncx, ncy) = walls.grid();
+            Plain {
+                dt,
+                half_dt2_m,
+                max_disp2,
+                lx: domain.lx,
+                ly,
+                csx,
+                csy,
+                ncx: ncx as i32,
+                ncy: ncy as i32,
+                quiet: walls.quiet(),
+            }
+        });
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = avx512;
         let results: Vec<ChunkResult> = pool.map(chunks(n), |c| {
             let mut crossed = 0u64;
             let mut near = Vec::new();
-            for i in chunk(c, n) {
+            let range = chunk(c, n);
+            let mut i = range.start;
+            // particles below this index go through the scalar code (their group of eight
+            // was not all plain)
+            #[cfg(target_arch = "x86_64")]
+            let mut scalar_until = range.start;
+            while i < range.end {
+                #[cfg(target_arch = "x86_64")]
+                if let (Some(q), Some(far)) = (&plain, far) {
+                    if i >= scalar_until && i + 8 <= range.end {
+                        let (mut nx8, mut ny8) = ([0.0; 8], [0.0; 8]);
+                        // SAFETY: `plain` is set only on the AVX-512 path; i..i + 8 lies in
+                        // this chunk, whose indices no other chunk touches.
+                        if unsafe { drift8(q, &p, i, &mut nx8, &mut ny8) } {
+                            for l in 0..8 {
+                                let k = i + l;
+                                // SAFETY: as above; far has n entries.
+                                unsafe {
+                                    if bouncing && bouncer.near(nx8[l], ny8[l]) {
+                                        near.push(Candidate {
+                                            index: k as u32,
+                                            x0: *p.x.at(k),
+                                            y0: *p.y.at(k),
+                                        });
+                                    }
+                                    *p.x.at(k) = nx8[l];
+                                    *p.y.at(k) = ny8[l];
+                                    *far.at(k) = 1;
+                                }
+                            }
+                            i += 8;
+                            continue;
+                        }
+                        scalar_until = i + 8;
+                    }
+                }
                 // SAFETY: chunks are disjoint index ranges.
                 unsafe {
                     let (x, y, vx, vy) = (p.x.at(i), p.y.at(i), p.vx.at(i), p.vy.at(i));
@@ -181,6 +308,7 @@ impl Drift<'_> {
                     *x = nx;
                     *y = ny;
                 }
+                i += 1;
             }
             (crossed, None, near)
         });
@@ -193,5 +321,147 @@ impl Drift<'_> {
             candidates.extend(near);
         }
         Ok(candidates)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::{FluidSide, Model, PolylineModel};
+    use crate::pairs::{simd_path, SimdPath};
+
+    /// A constriction's walls and a state of particles spread over the channel, some close to
+    /// the walls, to the periodic seam and to the wall cells' edges, with steps from nothing to
+    /// beyond the walls.
+    fn channel(n: usize, kick: f64) -> (Walls, Domain, State) {
+        let bottom = vec![
+            [0.0, 0.0],
+            [70.0, 0.0],
+            [140.0, 14.0],
+            [160.0, 14.0],
+            [230.0, 0.0],
+            [300.0, 0.0],
+        ];
+        let top: Vec<[f64; 2]> = bottom.iter().rev().map(|p| [p[0], 40.0 - p[1]]).collect();
+        let polylines = [bottom, top]
+            .into_iter()
+            .map(|points| PolylineModel {
+                points,
+                fluid_side: FluidSide::Left,
+                closed: false,
+                velocity: [0.0, 0.0],
+            })
+            .collect();
+        let model = Model::paper_fluid(300.0, 40.0, false, polylines);
+        let grid = crate::neighbors::cells::Grid::new(&model);
+        let reach = model.wall.r_cut + 0.5 * model.grid_cutoff();
+        let walls = Walls::new(&model.polylines, 300.0, 40.0, grid.ncx, grid.ncy, reach);
+        let mut seed = 7u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let mut st = State::default();
+        while st.len() < n {
+            let (x, y) = (rnd() * 300.0, rnd() * 40.0);
+            if walls.contains(x, y) {
+                continue;
+            }
+            // runs of particles in one place, as in cell order; every fifth run at the seam
+            let x = if st.len() % 80 < 16 {
+                300.0 + 0.2 * rnd() - 0.1
+            } else {
+                x
+            };
+            st.x.push(x.rem_euclid(300.0));
+            st.y.push(y);
+            for v in [&mut st.vx, &mut st.vy] {
+                v.push(kick * (rnd() - 0.5));
+            }
+            st.spin.push(rnd() - 0.5);
+            st.fx.push(50.0 * (rnd() - 0.5));
+            st.fy.push(50.0 * (rnd() - 0.5));
+            st.torque.push(rnd() - 0.5);
+            st.id.push(st.len() as u32);
+            st.kind.push(0);
+        }
+        (walls, Domain::of(&model), st)
+    }
+
+    fn drift(
+        walls: &Walls,
+        domain: Domain,
+        st: &mut State,
+        avx512: bool,
+    ) -> Result<(u64, Vec<u8>, Vec<Candidate>)> {
+        let mut far = vec![7u8; st.len()];
+        let bouncer = Bouncer::default();
+        let d = Drift {
+            dt: 0.005,
+            half_dt2_m: 0.5 * 0.005 * 0.005,
+            max_disp2: 0.25 * 0.25,
+            step: 3,
+            domain,
+            walls,
+            has_walls: true,
+            wall_velocity: &[[0.0, 0.0], [0.0, 0.0]],
+            bouncer: &bouncer,
+            far: Some(SyncPtr(far.as_mut_ptr())),
+            avx512,
+        };
+        let mut crossings = 0;
+        let pool = Pool::new(2).unwrap();
+        let c = d.run(&pool, st, &mut crossings)?;
+        Ok((crossings, far, c))
+    }
+
+    /// The vector path changes no bit: positions, reversed velocities, forces and spins of the
+    /// particles that crossed a wall, the far flags, the crossing count and the error of a
+    /// step beyond the limit are those of the scalar code.
+    #[test]
+    fn the_vector_drift_is_the_scalar_one() {
+        let vector = simd_path() == SimdPath::Avx512;
+        if !vector {
+            eprintln!("no AVX-512 on this CPU: both runs take the scalar code");
+        }
+        for kick in [0.0, 4.0, 40.0, 90.0] {
+            let (walls, domain, st) = channel(20_000, kick);
+            let (mut a, mut b) = (st.clone(), st);
+            let ra = drift(&walls, domain, &mut a, false);
+            let rb = drift(&walls, domain, &mut b, vector);
+            match (ra, rb) {
+                (Ok((ca, fa, _)), Ok((cb, fb, _))) => {
+                    assert_eq!(ca, cb, "crossings, kick {kick}");
+                    assert_eq!(fa, fb, "far flags, kick {kick}");
+                    assert!(fa.iter().all(|&f| f <= 1));
+                    if kick == 4.0 {
+                        assert!(ca > 0, "some particles cross a wall");
+                    }
+                }
+                (Err(ea), Err(eb)) => {
+                    assert_eq!(ea, eb);
+                    assert!(kick >= 90.0, "only the largest kick blows up: {ea:?}");
+                    continue;
+                }
+                (ra, rb) => panic!("kick {kick}: {ra:?} against {rb:?}"),
+            }
+            for (u, v) in [
+                (&a.x, &b.x),
+                (&a.y, &b.y),
+                (&a.vx, &b.vx),
+                (&a.vy, &b.vy),
+                (&a.spin, &b.spin),
+                (&a.fx, &b.fx),
+                (&a.fy, &b.fy),
+                (&a.torque, &b.torque),
+            ] {
+                assert!(
+                    u.iter().zip(v).all(|(p, q)| p.to_bits() == q.to_bits()),
+                    "kick {kick}"
+                );
+            }
+        }
     }
 }

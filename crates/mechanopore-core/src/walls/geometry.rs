@@ -51,6 +51,8 @@ pub struct Walls {
     cands: Vec<Candidate>,
     /// True for a cell with no wall within reach whose centre is inside a wall.
     solid: Vec<bool>,
+    /// 1 for a cell with no candidate segment that is not solid, else 0 (`Walls::quiet`).
+    quiet: Vec<i32>,
     ncx: usize,
     ncy: usize,
     csx: f64,
@@ -192,12 +194,16 @@ impl Walls {
                 solid.push(inside);
             }
         }
+        let quiet = (0..ncx * ncy)
+            .map(|c| (cand_start[c] == cand_start[c + 1] && !solid[c]) as i32)
+            .collect();
         Walls {
             segments,
             n_polylines: polylines.len(),
             cand_start,
             cands,
             solid,
+            quiet,
             ncx,
             ncy,
             csx,
@@ -234,6 +240,21 @@ impl Walls {
         let cx = ((x / self.csx) as isize).clamp(0, self.ncx as isize - 1) as usize;
         let cy = ((y / self.csy) as isize).clamp(0, self.ncy as isize - 1) as usize;
         cx * self.ncy + cy
+    }
+
+    /// Per cell, 1 where it has no candidate segment and is not solid, else 0: a particle there
+    /// is in the fluid, crosses no wall and feels none (the drift's vector path reads it with a
+    /// gather, hence `i32`).
+    #[inline(always)]
+    pub fn quiet(&self) -> &[i32] {
+        &self.quiet
+    }
+
+    /// The cell grid: (cell width, cell height, cells along x, cells along y); `cell_of` is
+    /// `clamp(trunc(x / width), 0, ncx − 1) · ncy + clamp(trunc(y / height), 0, ncy − 1)`.
+    #[inline(always)]
+    pub fn grid(&self) -> (f64, f64, usize, usize) {
+        (self.csx, self.csy, self.ncx, self.ncy)
     }
 
     /// Whether the cell has no wall within reach and lies inside a wall.
