@@ -56,6 +56,8 @@ mod parallel;
 pub mod portable;
 pub mod rng;
 pub mod state;
+#[cfg(test)]
+mod testing;
 pub mod walls;
 
 /// The version of the engine's trajectories. Runs are deterministic: the same model, state and

@@ -221,7 +221,6 @@ impl<'a> WallCtx<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::{FluidSide, PolylineModel};
 
     /// The near-wall flags: on a random state in a constriction (slanted walls, particles
     /// anywhere in the box), a particle flagged far (its wall cell has no candidate, as the drift
@@ -230,24 +229,7 @@ mod tests {
     /// without.
     #[test]
     fn far_flags_change_no_bit() {
-        let bottom = vec![
-            [0.0, 0.0],
-            [70.0, 0.0],
-            [140.0, 14.0],
-            [160.0, 14.0],
-            [230.0, 0.0],
-            [300.0, 0.0],
-        ];
-        let top: Vec<[f64; 2]> = bottom.iter().rev().map(|p| [p[0], 40.0 - p[1]]).collect();
-        let polylines = [bottom, top]
-            .into_iter()
-            .map(|points| PolylineModel {
-                points,
-                fluid_side: FluidSide::Left,
-                closed: false,
-                velocity: [0.0, 0.0],
-            })
-            .collect();
+        let polylines = crate::testing::paper_constriction();
         let model = Model {
             seed: 7,
             body_force: [0.06, -0.01],
@@ -256,13 +238,7 @@ mod tests {
         let grid = crate::neighbors::cells::Grid::new(&model);
         let reach = model.wall.r_cut + 0.5 * model.grid_cutoff();
         let walls = Walls::new(&model.polylines, 300.0, 40.0, grid.ncx, grid.ncy, reach);
-        let mut seed = 99u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = crate::testing::uniform(99);
         let n = 20000;
         let mut st = State::default();
         let mut work = Work::default();

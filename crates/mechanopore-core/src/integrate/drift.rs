@@ -327,42 +327,19 @@ impl Drift<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::{FluidSide, Model, PolylineModel};
+    use crate::model::Model;
     use crate::pairs::{simd_path, SimdPath};
 
     /// A constriction's walls and a state of particles spread over the channel, some close to
     /// the walls, to the periodic seam and to the wall cells' edges, with steps from nothing to
     /// beyond the walls.
     fn channel(n: usize, kick: f64) -> (Walls, Domain, State) {
-        let bottom = vec![
-            [0.0, 0.0],
-            [70.0, 0.0],
-            [140.0, 14.0],
-            [160.0, 14.0],
-            [230.0, 0.0],
-            [300.0, 0.0],
-        ];
-        let top: Vec<[f64; 2]> = bottom.iter().rev().map(|p| [p[0], 40.0 - p[1]]).collect();
-        let polylines = [bottom, top]
-            .into_iter()
-            .map(|points| PolylineModel {
-                points,
-                fluid_side: FluidSide::Left,
-                closed: false,
-                velocity: [0.0, 0.0],
-            })
-            .collect();
+        let polylines = crate::testing::paper_constriction();
         let model = Model::paper_fluid(300.0, 40.0, false, polylines);
         let grid = crate::neighbors::cells::Grid::new(&model);
         let reach = model.wall.r_cut + 0.5 * model.grid_cutoff();
         let walls = Walls::new(&model.polylines, 300.0, 40.0, grid.ncx, grid.ncy, reach);
-        let mut seed = 7u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = crate::testing::uniform(7);
         let mut st = State::default();
         while st.len() < n {
             let (x, y) = (rnd() * 300.0, rnd() * 40.0);

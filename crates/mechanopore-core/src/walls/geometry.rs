@@ -342,30 +342,7 @@ mod tests {
     use super::*;
 
     fn channel() -> Vec<PolylineModel> {
-        let d = 14.0;
-        let bottom = vec![
-            [0.0, 0.0],
-            [70.0, 0.0],
-            [140.0, d],
-            [160.0, d],
-            [230.0, 0.0],
-            [300.0, 0.0],
-        ];
-        let top: Vec<[f64; 2]> = bottom.iter().rev().map(|p| [p[0], 40.0 - p[1]]).collect();
-        vec![
-            PolylineModel {
-                points: bottom,
-                fluid_side: FluidSide::Left,
-                closed: false,
-                velocity: [0.0, 0.0],
-            },
-            PolylineModel {
-                points: top,
-                fluid_side: FluidSide::Left,
-                closed: false,
-                velocity: [0.0, 0.0],
-            },
-        ]
+        crate::testing::paper_constriction()
     }
 
     #[test]
@@ -392,13 +369,7 @@ mod tests {
     #[test]
     fn candidates_agree_with_brute_force() {
         let w = Walls::new(&channel(), 300.0, 40.0, 300, 40, 1.0);
-        let mut seed = 12345u64;
-        let mut rnd = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let mut rnd = crate::testing::uniform(12345);
         for _ in 0..20000 {
             let (x, y) = (rnd() * 300.0, rnd() * 40.0);
             let brute = w.signed_distances(300.0, x, y);
