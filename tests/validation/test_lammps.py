@@ -4,8 +4,8 @@ System: a periodic 30 × 30 box at ρ = 3 (N = 2700) with the paper's constants 
 kBT = 0.1, rc = 1, m = 1, Δt = 0.005); the engine in its standard-DPD mode (γ⊥ = 0, spins off:
 the central-only Groot–Warren kernel, physics.md §2.2, with its default uniform noise and pair
 precision), LAMMPS with its own deck ``lammps/dpd_rdf.lmp`` (``pair_style dpd``, ``fix nve`` —
-velocity Verlet — and ``fix enforce2d``, Gaussian noise). The constants passed to LAMMPS are read from the
-engine's model dict.
+velocity Verlet — and ``fix enforce2d``, Gaussian noise). The constants passed to LAMMPS are
+read from the engine's model dict.
 
 Method: the same protocol in both codes, five independent starts each: uniform random positions,
 Maxwell velocities, 1000 steps at Δt = 0.0005 (the soft start of ``conftest.build_engine``),
