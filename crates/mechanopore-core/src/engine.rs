@@ -399,7 +399,11 @@ impl Engine {
             wall_velocity: &wall_velocity,
             bouncer: &self.bouncer,
             far: has_walls.then_some(SyncPtr(self.far_from_walls.as_mut_ptr())),
-            avx512: self.simd && pairs::simd_path() == pairs::SimdPath::Avx512,
+            path: if self.simd {
+                pairs::simd_path()
+            } else {
+                pairs::SimdPath::Scalar
+            },
         };
         let candidates = drift.run(&self.pool, &mut self.st, &mut self.crossings)?;
         if self.bouncer.is_active() {

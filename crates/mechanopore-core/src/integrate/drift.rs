@@ -8,18 +8,19 @@
 //! `forces/wall.rs` then adds without the wall search.
 //!
 //! **Vector path.** Between walls (not periodic in y) on the AVX-512 path, eight consecutive
-//! particles are drifted at once when all eight are the plain case: a step within the limit,
+//! particles (on the AVX2 path four) are drifted at once when all of them are the plain case: a step within the limit,
 //! the new position inside the box along x (no wrap) and within the fluid band along y, in a
 //! cell with no candidate segment that is not solid (`Walls::quiet`). For those the scalar code
 //! crosses no wall, wraps nothing and raises no error, so the result is the same IEEE operations
 //! (Δt v + ½ Δt² F/m as two products and a sum, no FMA; the cell by a correctly rounded division
 //! and truncation), the flag far = 1, and the same bounce-back candidates in index order. Any
-//! other group of eight goes through the scalar code, particle by particle.
+//! other group goes through the scalar code, particle by particle.
 
 use super::StatePtrs;
 use crate::domain::Domain;
 use crate::error::{Error, Result};
 use crate::membranes::bounce::{Bouncer, Candidate};
+use crate::pairs::SimdPath;
 use crate::parallel::{chunk, chunks, Pool, SyncPtr};
 use crate::state::State;
 use crate::walls::crossing::{Crossing, Reversed};
@@ -48,11 +49,11 @@ pub(crate) struct Drift<'a> {
     /// With walls: one flag per particle, set to 1 where the wall cell of the new position has
     /// no candidate segment (`Walls::has_candidates`), else 0 (valid only if the drift succeeds).
     pub far: Option<SyncPtr<u8>>,
-    /// Whether the AVX-512 path may be taken (the CPU has it and the engine's SIMD is allowed).
-    pub avx512: bool,
+    /// The SIMD path the vector drift may take (`Scalar`: none); the CPU must have it.
+    pub path: SimdPath,
 }
 
-/// The constants of the vector drift of eight plain particles (`drift8`).
+/// The constants of the vector drift of eight (`drift8`) or four (`drift4`) plain particles.
 #[cfg(target_arch = "x86_64")]
 struct Plain<'a> {
     dt: f64,
@@ -66,6 +67,8 @@ struct Plain<'a> {
     ncx: i32,
     ncy: i32,
     quiet: &'a [i32],
+    /// Particles per group: 8 (AVX-512) or 4 (AVX2).
+    lanes: usize,
 }
 
 /// Drifts particles `i..i + 8` into `nx`, `ny` if all eight are the plain case of the module
@@ -114,6 +117,80 @@ unsafe fn drift8(c: &Plain, p: &StatePtrs, i: usize, nx: &mut [f64; 8], ny: &mut
     true
 }
 
+/// `drift8` for four particles with AVX2 (the same operations and tests, lane by lane).
+///
+/// # Safety
+/// The CPU has AVX2; `i + 4` is at most the length of every array of `p`, and no other task
+/// writes these indices.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn drift4(c: &Plain, p: &StatePtrs, i: usize, nx: &mut [f64; 8], ny: &mut [f64; 8]) -> bool {
+    use std::arch::x86_64::*;
+    let ld = |a: SyncPtr<f64>| _mm256_loadu_pd(a.at(i));
+    let (x, y, vx, vy, fx, fy) = (ld(p.x), ld(p.y), ld(p.vx), ld(p.vy), ld(p.fx), ld(p.fy));
+    let (dt, h) = (_mm256_set1_pd(c.dt), _mm256_set1_pd(c.half_dt2_m));
+    // the scalar `dt * vx + half_dt2_m * fx`, operation by operation
+    let ddx = _mm256_add_pd(_mm256_mul_pd(dt, vx), _mm256_mul_pd(h, fx));
+    let ddy = _mm256_add_pd(_mm256_mul_pd(dt, vy), _mm256_mul_pd(h, fy));
+    let d2 = _mm256_add_pd(_mm256_mul_pd(ddx, ddx), _mm256_mul_pd(ddy, ddy));
+    let px = _mm256_add_pd(x, ddx);
+    let py = _mm256_add_pd(y, ddy);
+    // a step within the limit (false for NaN), no wrap along x, inside the fluid band along y
+    let and = _mm256_and_pd;
+    let ok = and(
+        and(
+            _mm256_cmp_pd::<_CMP_LE_OQ>(d2, _mm256_set1_pd(c.max_disp2)),
+            _mm256_cmp_pd::<_CMP_GE_OQ>(px, _mm256_setzero_pd()),
+        ),
+        and(
+            and(
+                _mm256_cmp_pd::<_CMP_LT_OQ>(px, _mm256_set1_pd(c.lx)),
+                _mm256_cmp_pd::<_CMP_GE_OQ>(py, _mm256_set1_pd(-1.0)),
+            ),
+            _mm256_cmp_pd::<_CMP_LE_OQ>(py, _mm256_set1_pd(c.ly + 1.0)),
+        ),
+    );
+    if _mm256_movemask_pd(ok) != 0xF {
+        return false;
+    }
+    // `Walls::cell_of`, as in `drift8`
+    let zero = _mm_setzero_si128();
+    let cx = _mm256_cvttpd_epi32(_mm256_div_pd(px, _mm256_set1_pd(c.csx)));
+    let cy = _mm256_cvttpd_epi32(_mm256_div_pd(py, _mm256_set1_pd(c.csy)));
+    let cx = _mm_min_epi32(_mm_max_epi32(cx, zero), _mm_set1_epi32(c.ncx - 1));
+    let cy = _mm_min_epi32(_mm_max_epi32(cy, zero), _mm_set1_epi32(c.ncy - 1));
+    let cell = _mm_add_epi32(_mm_mullo_epi32(cx, _mm_set1_epi32(c.ncy)), cy);
+    // SAFETY: every cell index is clamped into the grid, which `quiet` covers.
+    let q = _mm_i32gather_epi32::<4>(c.quiet.as_ptr(), cell);
+    if _mm_movemask_epi8(_mm_cmpeq_epi32(q, zero)) != 0 {
+        return false;
+    }
+    _mm256_storeu_pd(nx.as_mut_ptr(), px);
+    _mm256_storeu_pd(ny.as_mut_ptr(), py);
+    true
+}
+
+/// `drift8` or `drift4`, by `c.lanes`: the first `c.lanes` entries of `nx`, `ny`.
+///
+/// # Safety
+/// The CPU has the path's features (AVX-512F for 8 lanes, AVX2 for 4); `i + c.lanes` is at
+/// most the length of every array of `p`, and no other task writes these indices.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn drift_plain(
+    c: &Plain,
+    p: &StatePtrs,
+    i: usize,
+    nx: &mut [f64; 8],
+    ny: &mut [f64; 8],
+) -> bool {
+    if c.lanes == 8 {
+        drift8(c, p, i, nx, ny)
+    } else {
+        drift4(c, p, i, nx, ny)
+    }
+}
+
 impl Drift<'_> {
     /// Moves every particle of `st`; returns the candidates of the membrane bounce-back in index
     /// order. The wall crossings are added to `crossings`, chunk by chunk in index order, up to
@@ -135,7 +212,7 @@ impl Drift<'_> {
             wall_velocity,
             bouncer,
             far,
-            avx512,
+            path,
         } = *self;
         let (ly, periodic_y) = (domain.ly, domain.periodic_y);
         let bouncing = bouncer.is_active();
@@ -143,7 +220,14 @@ impl Drift<'_> {
         let p = StatePtrs::new(st);
         let ids = &st.id;
         #[cfg(target_arch = "x86_64")]
-        let plain = (avx512 && has_walls && !periodic_y && far.is_some()).then(|| {
+        let lanes = match path {
+            SimdPath::Avx512 => 8,
+            SimdPath::Avx2 => 4,
+            SimdPath::Scalar => 0,
+        };
+        debug_assert!(path.supported());
+        let vector = lanes > 0 && path.supported();
+        let plain = (vector && has_walls && !periodic_y && far.is_some()).then(|| {
             let (csx, csy, ncx, ncy) = walls.grid();
             Plain {
                 dt,
@@ -156,28 +240,31 @@ impl Drift<'_> {
                 ncx: ncx as i32,
                 ncy: ncy as i32,
                 quiet: walls.quiet(),
+                lanes,
             }
         });
         #[cfg(not(target_arch = "x86_64"))]
-        let _ = avx512;
+        let _ = path;
         let results: Vec<ChunkResult> = pool.map(chunks(n), |c| {
             let mut crossed = 0u64;
             let mut near = Vec::new();
             let range = chunk(c, n);
             let mut i = range.start;
-            // particles below this index go through the scalar code (their group of eight
-            // was not all plain)
+            // particles below this index go through the scalar code (their group was not all
+            // plain)
             #[cfg(target_arch = "x86_64")]
             let mut scalar_until = range.start;
             while i < range.end {
                 #[cfg(target_arch = "x86_64")]
                 if let (Some(q), Some(far)) = (&plain, far) {
-                    if i >= scalar_until && i + 8 <= range.end {
+                    let w = q.lanes;
+                    if i >= scalar_until && i + w <= range.end {
                         let (mut nx8, mut ny8) = ([0.0; 8], [0.0; 8]);
-                        // SAFETY: `plain` is set only on the AVX-512 path; i..i + 8 lies in
-                        // this chunk, whose indices no other chunk touches.
-                        if unsafe { drift8(q, &p, i, &mut nx8, &mut ny8) } {
-                            for l in 0..8 {
+                        // SAFETY: `plain` is set only on a vector path the CPU has, with its
+                        // lane count; i..i + w lies in this chunk, whose indices no other chunk
+                        // touches.
+                        if unsafe { drift_plain(q, &p, i, &mut nx8, &mut ny8) } {
+                            for l in 0..w {
                                 let k = i + l;
                                 // SAFETY: as above; far has n entries.
                                 unsafe {
@@ -193,10 +280,10 @@ impl Drift<'_> {
                                     *far.at(k) = 1;
                                 }
                             }
-                            i += 8;
+                            i += w;
                             continue;
                         }
-                        scalar_until = i + 8;
+                        scalar_until = i + w;
                     }
                 }
                 // SAFETY: chunks are disjoint index ranges.
@@ -371,7 +458,7 @@ mod tests {
         walls: &Walls,
         domain: Domain,
         st: &mut State,
-        avx512: bool,
+        path: SimdPath,
     ) -> Result<(u64, Vec<u8>, Vec<Candidate>)> {
         let mut far = vec![7u8; st.len()];
         let bouncer = Bouncer::default();
@@ -386,7 +473,7 @@ mod tests {
             wall_velocity: &[[0.0, 0.0], [0.0, 0.0]],
             bouncer: &bouncer,
             far: Some(SyncPtr(far.as_mut_ptr())),
-            avx512,
+            path,
         };
         let mut crossings = 0;
         let pool = Pool::new(2).unwrap();
@@ -396,48 +483,53 @@ mod tests {
 
     /// The vector path changes no bit: positions, reversed velocities, forces and spins of the
     /// particles that crossed a wall, the far flags, the crossing count and the error of a
-    /// step beyond the limit are those of the scalar code.
+    /// step beyond the limit are those of the scalar code, on every vector path the CPU has.
     #[test]
     fn the_vector_drift_is_the_scalar_one() {
-        let vector = simd_path() == SimdPath::Avx512;
-        if !vector {
-            eprintln!("no AVX-512 on this CPU: both runs take the scalar code");
+        let paths: Vec<SimdPath> = [SimdPath::Avx2, SimdPath::Avx512]
+            .into_iter()
+            .filter(|p| p.supported() && *p <= simd_path())
+            .collect();
+        if paths.is_empty() {
+            eprintln!("no vector path on this CPU (or forced scalar): nothing to compare");
         }
         for kick in [0.0, 4.0, 40.0, 90.0] {
-            let (walls, domain, st) = channel(20_000, kick);
-            let (mut a, mut b) = (st.clone(), st);
-            let ra = drift(&walls, domain, &mut a, false);
-            let rb = drift(&walls, domain, &mut b, vector);
-            match (ra, rb) {
-                (Ok((ca, fa, _)), Ok((cb, fb, _))) => {
-                    assert_eq!(ca, cb, "crossings, kick {kick}");
-                    assert_eq!(fa, fb, "far flags, kick {kick}");
-                    assert!(fa.iter().all(|&f| f <= 1));
-                    if kick == 4.0 {
-                        assert!(ca > 0, "some particles cross a wall");
+            for &path in &paths {
+                let (walls, domain, st) = channel(20_000, kick);
+                let (mut a, mut b) = (st.clone(), st);
+                let ra = drift(&walls, domain, &mut a, SimdPath::Scalar);
+                let rb = drift(&walls, domain, &mut b, path);
+                match (ra, rb) {
+                    (Ok((ca, fa, _)), Ok((cb, fb, _))) => {
+                        assert_eq!(ca, cb, "crossings, kick {kick}, {path:?}");
+                        assert_eq!(fa, fb, "far flags, kick {kick}, {path:?}");
+                        assert!(fa.iter().all(|&f| f <= 1));
+                        if kick == 4.0 {
+                            assert!(ca > 0, "some particles cross a wall");
+                        }
                     }
+                    (Err(ea), Err(eb)) => {
+                        assert_eq!(ea, eb);
+                        assert!(kick >= 90.0, "only the largest kick blows up: {ea:?}");
+                        continue;
+                    }
+                    (ra, rb) => panic!("kick {kick}: {ra:?} against {rb:?}"),
                 }
-                (Err(ea), Err(eb)) => {
-                    assert_eq!(ea, eb);
-                    assert!(kick >= 90.0, "only the largest kick blows up: {ea:?}");
-                    continue;
+                for (u, v) in [
+                    (&a.x, &b.x),
+                    (&a.y, &b.y),
+                    (&a.vx, &b.vx),
+                    (&a.vy, &b.vy),
+                    (&a.spin, &b.spin),
+                    (&a.fx, &b.fx),
+                    (&a.fy, &b.fy),
+                    (&a.torque, &b.torque),
+                ] {
+                    assert!(
+                        u.iter().zip(v).all(|(p, q)| p.to_bits() == q.to_bits()),
+                        "kick {kick}, {path:?}"
+                    );
                 }
-                (ra, rb) => panic!("kick {kick}: {ra:?} against {rb:?}"),
-            }
-            for (u, v) in [
-                (&a.x, &b.x),
-                (&a.y, &b.y),
-                (&a.vx, &b.vx),
-                (&a.vy, &b.vy),
-                (&a.spin, &b.spin),
-                (&a.fx, &b.fx),
-                (&a.fy, &b.fy),
-                (&a.torque, &b.torque),
-            ] {
-                assert!(
-                    u.iter().zip(v).all(|(p, q)| p.to_bits() == q.to_bits()),
-                    "kick {kick}"
-                );
             }
         }
     }

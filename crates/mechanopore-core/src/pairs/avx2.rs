@@ -20,28 +20,95 @@ unsafe fn mulhilo8(c: __m256i, m: __m256i) -> (__m256i, __m256i) {
     (hi, lo)
 }
 
-/// Philox4x32-10 on eight counters (word k of lane l in `c[k]` lane l); returns output
-/// words 0 and 1 (the pair noise uses only those).
+/// The round keys of the pair stream as vectors, round by round (built once per batch).
 #[inline(always)]
-unsafe fn philox8(c: [__m256i; 4], key: [u32; 2]) -> (__m256i, __m256i) {
-    let (m0, m1) = (_mm256_set1_epi64x(M0), _mm256_set1_epi64x(M1));
-    let [mut c0, mut c1, mut c2, mut c3] = c;
+unsafe fn round_keys(key: [u32; 2]) -> [(__m256i, __m256i); 10] {
     let (mut k0, mut k1) = (key[0], key[1]);
-    for round in 0..10 {
+    core::array::from_fn(|round| {
         if round > 0 {
             k0 = k0.wrapping_add(W0);
             k1 = k1.wrapping_add(W1);
         }
-        let (hi0, lo0) = mulhilo8(c0, m0);
-        let (hi1, lo1) = mulhilo8(c2, m1);
-        let n0 = _mm256_xor_si256(_mm256_xor_si256(hi1, c1), _mm256_set1_epi32(k0 as i32));
-        let n2 = _mm256_xor_si256(_mm256_xor_si256(hi0, c3), _mm256_set1_epi32(k1 as i32));
-        c0 = n0;
-        c1 = lo1;
-        c2 = n2;
-        c3 = lo0;
+        (_mm256_set1_epi32(k0 as i32), _mm256_set1_epi32(k1 as i32))
+    })
+}
+
+/// Philox4x32-10 on `K` × eight counters (word k of lane l of chain q in `c[q][k]` lane l);
+/// returns output words 0 and 1 of each chain (the pair noise uses only those). The `K`
+/// independent chains are interleaved round by round, so that one chain's multiplies fill the
+/// latency of another's.
+#[inline(always)]
+unsafe fn philox8<const K: usize>(
+    c: [[__m256i; 4]; K],
+    keys: &[(__m256i, __m256i); 10],
+) -> [(__m256i, __m256i); K] {
+    let (m0, m1) = (_mm256_set1_epi64x(M0), _mm256_set1_epi64x(M1));
+    let mut c = c;
+    for &(k0, k1) in keys {
+        for q in 0..K {
+            let [c0, c1, c2, c3] = c[q];
+            let (hi0, lo0) = mulhilo8(c0, m0);
+            let (hi1, lo1) = mulhilo8(c2, m1);
+            let n0 = _mm256_xor_si256(_mm256_xor_si256(hi1, c1), k0);
+            let n2 = _mm256_xor_si256(_mm256_xor_si256(hi0, c3), k1);
+            c[q] = [n0, lo1, n2, lo0];
+        }
     }
-    (c0, c1)
+    c.map(|[c0, c1, _, _]| (c0, c1))
+}
+
+/// Philox output words 0 and 1 of lanes `l..l + 8 K` (`K` chains of eight).
+///
+/// # Safety
+/// AVX2; `l + 8 K <= BATCH`.
+#[inline(always)]
+unsafe fn words<const K: usize>(
+    b: &PairBatch,
+    keys: &[(__m256i, __m256i); 10],
+    s_lo: __m256i,
+    s_hi: __m256i,
+    l: usize,
+) -> [(__m256i, __m256i); K] {
+    let ctr: [[__m256i; 4]; K] = core::array::from_fn(|q| {
+        let lo = _mm256_loadu_si256(b.id_lo.as_ptr().add(l + 8 * q) as *const __m256i);
+        let hi = _mm256_loadu_si256(b.id_hi.as_ptr().add(l + 8 * q) as *const __m256i);
+        [lo, hi, s_lo, s_hi]
+    });
+    philox8::<K>(ctr, keys)
+}
+
+/// The Philox words of lanes `0..n` in chains of eight, two chains at a time while more than
+/// eight lanes are left, handed to `f(l, w0, w1)` for lanes `l..l + 8` in order (lanes past
+/// `n` compute garbage that is never read).
+///
+/// # Safety
+/// AVX2; `n <= BATCH`.
+#[inline(always)]
+unsafe fn for_each_words(
+    env: &PairEnv,
+    b: &PairBatch,
+    n: usize,
+    mut f: impl FnMut(usize, __m256i, __m256i),
+) {
+    const _: () = assert!(BATCH % 8 == 0);
+    let keys = round_keys(rng::key(env.seed, Stream::Pair));
+    let s_lo = _mm256_set1_epi32(env.step as u32 as i32);
+    let s_hi = _mm256_set1_epi32((env.step >> 32) as u32 as i32);
+    // l stays a multiple of 8: two chains only while n − l > 8, so l + 16 <= BATCH (l <= n − 9
+    // rounds down to at most BATCH − 16); one chain at l < n, so l + 8 <= BATCH
+    let mut l = 0;
+    while l < n {
+        if n - l > 8 {
+            let [(a0, a1), (c0, c1)] = words::<2>(b, &keys, s_lo, s_hi, l);
+            f(l, a0, a1);
+            f(l + 8, c0, c1);
+            l += 16;
+        } else {
+            let [(a0, a1)] = words::<1>(b, &keys, s_lo, s_hi, l);
+            f(l, a0, a1);
+            l += 8;
+        }
+    }
 }
 
 /// u32 lanes 0..4 of `x` as exact doubles.
@@ -65,39 +132,28 @@ pub unsafe fn evaluate<const T: bool>(env: &PairEnv, b: &PairBatch, o: &mut Pair
     let n = b.n;
     let mut xi1 = [0.0f64; BATCH];
     let mut xi2 = [0.0f64; BATCH];
-    // noise, eight lanes at a time (lanes past n compute garbage that is never read)
-    let key = rng::key(env.seed, Stream::Pair);
-    let s_lo = _mm256_set1_epi32(env.step as u32 as i32);
-    let s_hi = _mm256_set1_epi32((env.step >> 32) as u32 as i32);
-    let mut l = 0;
-    while l < n {
-        // SAFETY (loads/stores): l + 8 <= BATCH because BATCH is a multiple of 8.
-        let lo = _mm256_loadu_si256(b.id_lo.as_ptr().add(l) as *const __m256i);
-        let hi = _mm256_loadu_si256(b.id_hi.as_ptr().add(l) as *const __m256i);
-        let (w0, w1) = philox8([lo, hi, s_lo, s_hi], key);
-        match env.noise {
-            Noise::Uniform => {
-                let p1 = xi1.as_mut_ptr().add(l);
-                let p2 = xi2.as_mut_ptr().add(l);
-                _mm256_storeu_pd(p1, uniform(_mm256_castsi256_si128(w0)));
-                _mm256_storeu_pd(p1.add(4), uniform(_mm256_extracti128_si256::<1>(w0)));
-                _mm256_storeu_pd(p2, uniform(_mm256_castsi256_si128(w1)));
-                _mm256_storeu_pd(p2.add(4), uniform(_mm256_extracti128_si256::<1>(w1)));
-            }
-            Noise::Gaussian => {
-                let mut a = [0u32; 8];
-                let mut c = [0u32; 8];
-                _mm256_storeu_si256(a.as_mut_ptr() as *mut __m256i, w0);
-                _mm256_storeu_si256(c.as_mut_ptr() as *mut __m256i, w1);
-                for k in 0..8 {
-                    let (u, v) = rng::unit_pair(Noise::Gaussian, [a[k], c[k], 0, 0]);
-                    xi1[l + k] = u;
-                    xi2[l + k] = v;
-                }
+    // SAFETY (stores): f gets l with l + 8 <= BATCH.
+    for_each_words(env, b, n, |l, w0, w1| match env.noise {
+        Noise::Uniform => {
+            let p1 = xi1.as_mut_ptr().add(l);
+            let p2 = xi2.as_mut_ptr().add(l);
+            _mm256_storeu_pd(p1, uniform(_mm256_castsi256_si128(w0)));
+            _mm256_storeu_pd(p1.add(4), uniform(_mm256_extracti128_si256::<1>(w0)));
+            _mm256_storeu_pd(p2, uniform(_mm256_castsi256_si128(w1)));
+            _mm256_storeu_pd(p2.add(4), uniform(_mm256_extracti128_si256::<1>(w1)));
+        }
+        Noise::Gaussian => {
+            let mut a = [0u32; 8];
+            let mut c = [0u32; 8];
+            _mm256_storeu_si256(a.as_mut_ptr() as *mut __m256i, w0);
+            _mm256_storeu_si256(c.as_mut_ptr() as *mut __m256i, w1);
+            for k in 0..8 {
+                let (u, v) = rng::unit_pair(Noise::Gaussian, [a[k], c[k], 0, 0]);
+                xi1[l + k] = u;
+                xi2[l + k] = v;
             }
         }
-        l += 8;
-    }
+    });
     // kernel, four lanes at a time when they share a kind pair, else lane by lane
     let mut l = 0;
     while l + 4 <= n {
@@ -265,32 +321,22 @@ pub unsafe fn evaluate_mixed<const T: bool>(env: &PairEnv, b: &PairBatch, o: &mu
     let n = b.n;
     let mut xi1 = [0.0f32; BATCH];
     let mut xi2 = [0.0f32; BATCH];
-    let key = rng::key(env.seed, Stream::Pair);
-    let s_lo = _mm256_set1_epi32(env.step as u32 as i32);
-    let s_hi = _mm256_set1_epi32((env.step >> 32) as u32 as i32);
-    let mut l = 0;
-    while l < n {
-        // SAFETY (loads/stores): l + 8 <= BATCH because l is a multiple of 8 below n <= BATCH.
-        let lo = _mm256_loadu_si256(b.id_lo.as_ptr().add(l) as *const __m256i);
-        let hi = _mm256_loadu_si256(b.id_hi.as_ptr().add(l) as *const __m256i);
-        let (w0, w1) = philox8([lo, hi, s_lo, s_hi], key);
-        match env.noise {
-            Noise::Uniform => {
-                _mm256_storeu_ps(xi1.as_mut_ptr().add(l), uniform_f32(w0));
-                _mm256_storeu_ps(xi2.as_mut_ptr().add(l), uniform_f32(w1));
-            }
-            Noise::Gaussian => {
-                let mut a = [0u32; 8];
-                let mut c = [0u32; 8];
-                _mm256_storeu_si256(a.as_mut_ptr() as *mut __m256i, w0);
-                _mm256_storeu_si256(c.as_mut_ptr() as *mut __m256i, w1);
-                for k in 0..8 {
-                    (xi1[l + k], xi2[l + k]) = mixed::unit_pair(Noise::Gaussian, a[k], c[k]);
-                }
+    // SAFETY (stores): f gets l with l + 8 <= BATCH.
+    for_each_words(env, b, n, |l, w0, w1| match env.noise {
+        Noise::Uniform => {
+            _mm256_storeu_ps(xi1.as_mut_ptr().add(l), uniform_f32(w0));
+            _mm256_storeu_ps(xi2.as_mut_ptr().add(l), uniform_f32(w1));
+        }
+        Noise::Gaussian => {
+            let mut a = [0u32; 8];
+            let mut c = [0u32; 8];
+            _mm256_storeu_si256(a.as_mut_ptr() as *mut __m256i, w0);
+            _mm256_storeu_si256(c.as_mut_ptr() as *mut __m256i, w1);
+            for k in 0..8 {
+                (xi1[l + k], xi2[l + k]) = mixed::unit_pair(Noise::Gaussian, a[k], c[k]);
             }
         }
-        l += 8;
-    }
+    });
     let mut l = 0;
     while l < n {
         let p = Params::<__m256>::lanes(env.params, b, l);
