@@ -30,7 +30,7 @@
 //! **Evaluation.** Each listed pair takes the minimum image of r_i − r_j (a compare and a
 //! select per axis: |r_i − r_j| < lx since positions lie in [0, lx)), is accepted when
 //! 0 < r² < the largest grid cutoff², and is compacted branch-free into a batch whose noise and
-//! forces `pairs` evaluates (SIMD where the CPU has AVX2). The AVX2 candidate scan gathers four
+//! forces `pairs` evaluates (SIMD where the CPU has AVX2). The AVX2 candidate scan loads four
 //! listed j at a time and computes the same dx, dy, r² with the same IEEE operations as the
 //! scalar loop, and pushes the accepted lanes in list order, so both paths make the same
 //! batches and trajectories do not depend on the CPU. On the AVX-512 path (`SimdPath::Avx512`)
@@ -694,10 +694,17 @@ impl<'a> PairCtx<'a> {
         };
         let mut k = a;
         while k < e {
-            // SAFETY: k < e and js holds PAD >= LANES entries past e, every one a valid index.
+            // SAFETY: k < e and js holds PAD >= LANES entries past e, every one a valid index
+            // (below the arrays' length: the list is built from this state's slots).
             let jv = _mm_loadu_si128(js.as_ptr().add(k) as *const __m128i);
-            let xj = _mm256_i32gather_pd::<8>(px, jv);
-            let yj = _mm256_i32gather_pd::<8>(py, jv);
+            // the j side's positions by eight loads into the halves of two registers: the
+            // values of two `vgatherdpd`, at a lower cost (bench/RESULTS.md, 2026-12-22)
+            let j = |q: usize| *js.get_unchecked(k + q) as usize;
+            let (j0, j1, j2, j3) = (j(0), j(1), j(2), j(3));
+            let two =
+                |p: *const f64, a: usize, b: usize| _mm_loadh_pd(_mm_load_sd(p.add(a)), p.add(b));
+            let xj = _mm256_set_m128d(two(px, j2, j3), two(px, j0, j1));
+            let yj = _mm256_set_m128d(two(py, j2, j3), two(py, j0, j1));
             let dx = img(_mm256_sub_pd(xi, xj), lx, hx, nhx);
             let dy = _mm256_sub_pd(yi, yj);
             let dy = if self.periodic_y {
