@@ -77,38 +77,41 @@ unsafe fn words<const K: usize>(
     philox8::<K>(ctr, keys)
 }
 
-/// The Philox words of lanes `0..n` in chains of eight, two chains at a time while more than
-/// eight lanes are left, handed to `f(l, w0, w1)` for lanes `l..l + 8` in order (lanes past
-/// `n` compute garbage that is never read).
+/// Philox output words 0 and 1 of lanes `0..n` (and up to the next multiple of 8: garbage
+/// that is never read), in chains of eight, two chains at a time while more than eight lanes
+/// are left.
 ///
 /// # Safety
 /// AVX2; `n <= BATCH`.
 #[inline(always)]
-unsafe fn for_each_words(
-    env: &PairEnv,
-    b: &PairBatch,
-    n: usize,
-    mut f: impl FnMut(usize, __m256i, __m256i),
-) {
+unsafe fn all_words(env: &PairEnv, b: &PairBatch, n: usize) -> ([u32; BATCH], [u32; BATCH]) {
     const _: () = assert!(BATCH % 8 == 0);
     let keys = round_keys(rng::key(env.seed, Stream::Pair));
     let s_lo = _mm256_set1_epi32(env.step as u32 as i32);
     let s_hi = _mm256_set1_epi32((env.step >> 32) as u32 as i32);
+    let (mut w0, mut w1) = ([0u32; BATCH], [0u32; BATCH]);
+    let st = |w: &mut [u32; BATCH], l: usize, v: __m256i| {
+        _mm256_storeu_si256(w.as_mut_ptr().add(l) as *mut __m256i, v)
+    };
     // l stays a multiple of 8: two chains only while n − l > 8, so l + 16 <= BATCH (l <= n − 9
     // rounds down to at most BATCH − 16); one chain at l < n, so l + 8 <= BATCH
     let mut l = 0;
     while l < n {
         if n - l > 8 {
             let [(a0, a1), (c0, c1)] = words::<2>(b, &keys, s_lo, s_hi, l);
-            f(l, a0, a1);
-            f(l + 8, c0, c1);
+            st(&mut w0, l, a0);
+            st(&mut w1, l, a1);
+            st(&mut w0, l + 8, c0);
+            st(&mut w1, l + 8, c1);
             l += 16;
         } else {
             let [(a0, a1)] = words::<1>(b, &keys, s_lo, s_hi, l);
-            f(l, a0, a1);
+            st(&mut w0, l, a0);
+            st(&mut w1, l, a1);
             l += 8;
         }
     }
+    (w0, w1)
 }
 
 /// u32 lanes 0..4 of `x` as exact doubles.
@@ -132,28 +135,29 @@ pub unsafe fn evaluate<const T: bool>(env: &PairEnv, b: &PairBatch, o: &mut Pair
     let n = b.n;
     let mut xi1 = [0.0f64; BATCH];
     let mut xi2 = [0.0f64; BATCH];
-    // SAFETY (stores): f gets l with l + 8 <= BATCH.
-    for_each_words(env, b, n, |l, w0, w1| match env.noise {
-        Noise::Uniform => {
-            let p1 = xi1.as_mut_ptr().add(l);
-            let p2 = xi2.as_mut_ptr().add(l);
-            _mm256_storeu_pd(p1, uniform(_mm256_castsi256_si128(w0)));
-            _mm256_storeu_pd(p1.add(4), uniform(_mm256_extracti128_si256::<1>(w0)));
-            _mm256_storeu_pd(p2, uniform(_mm256_castsi256_si128(w1)));
-            _mm256_storeu_pd(p2.add(4), uniform(_mm256_extracti128_si256::<1>(w1)));
-        }
-        Noise::Gaussian => {
-            let mut a = [0u32; 8];
-            let mut c = [0u32; 8];
-            _mm256_storeu_si256(a.as_mut_ptr() as *mut __m256i, w0);
-            _mm256_storeu_si256(c.as_mut_ptr() as *mut __m256i, w1);
-            for k in 0..8 {
-                let (u, v) = rng::unit_pair(Noise::Gaussian, [a[k], c[k], 0, 0]);
-                xi1[l + k] = u;
-                xi2[l + k] = v;
+    let (ws0, ws1) = all_words(env, b, n);
+    // SAFETY (loads and stores): l + 8 <= BATCH (l is a multiple of 8 below n <= BATCH).
+    let mut l = 0;
+    while l < n {
+        let w0 = _mm256_loadu_si256(ws0.as_ptr().add(l) as *const __m256i);
+        let w1 = _mm256_loadu_si256(ws1.as_ptr().add(l) as *const __m256i);
+        match env.noise {
+            Noise::Uniform => {
+                let p1 = xi1.as_mut_ptr().add(l);
+                let p2 = xi2.as_mut_ptr().add(l);
+                _mm256_storeu_pd(p1, uniform(_mm256_castsi256_si128(w0)));
+                _mm256_storeu_pd(p1.add(4), uniform(_mm256_extracti128_si256::<1>(w0)));
+                _mm256_storeu_pd(p2, uniform(_mm256_castsi256_si128(w1)));
+                _mm256_storeu_pd(p2.add(4), uniform(_mm256_extracti128_si256::<1>(w1)));
+            }
+            Noise::Gaussian => {
+                for k in l..l + 8 {
+                    (xi1[k], xi2[k]) = rng::unit_pair(Noise::Gaussian, [ws0[k], ws1[k], 0, 0]);
+                }
             }
         }
-    });
+        l += 8;
+    }
     // kernel, four lanes at a time when they share a kind pair, else lane by lane
     let mut l = 0;
     while l + 4 <= n {
@@ -321,22 +325,25 @@ pub unsafe fn evaluate_mixed<const T: bool>(env: &PairEnv, b: &PairBatch, o: &mu
     let n = b.n;
     let mut xi1 = [0.0f32; BATCH];
     let mut xi2 = [0.0f32; BATCH];
-    // SAFETY (stores): f gets l with l + 8 <= BATCH.
-    for_each_words(env, b, n, |l, w0, w1| match env.noise {
-        Noise::Uniform => {
-            _mm256_storeu_ps(xi1.as_mut_ptr().add(l), uniform_f32(w0));
-            _mm256_storeu_ps(xi2.as_mut_ptr().add(l), uniform_f32(w1));
-        }
-        Noise::Gaussian => {
-            let mut a = [0u32; 8];
-            let mut c = [0u32; 8];
-            _mm256_storeu_si256(a.as_mut_ptr() as *mut __m256i, w0);
-            _mm256_storeu_si256(c.as_mut_ptr() as *mut __m256i, w1);
-            for k in 0..8 {
-                (xi1[l + k], xi2[l + k]) = mixed::unit_pair(Noise::Gaussian, a[k], c[k]);
+    let (ws0, ws1) = all_words(env, b, n);
+    // SAFETY (loads and stores): l + 8 <= BATCH (l is a multiple of 8 below n <= BATCH).
+    let mut l = 0;
+    while l < n {
+        match env.noise {
+            Noise::Uniform => {
+                let w0 = _mm256_loadu_si256(ws0.as_ptr().add(l) as *const __m256i);
+                let w1 = _mm256_loadu_si256(ws1.as_ptr().add(l) as *const __m256i);
+                _mm256_storeu_ps(xi1.as_mut_ptr().add(l), uniform_f32(w0));
+                _mm256_storeu_ps(xi2.as_mut_ptr().add(l), uniform_f32(w1));
+            }
+            Noise::Gaussian => {
+                for k in l..l + 8 {
+                    (xi1[k], xi2[k]) = mixed::unit_pair(Noise::Gaussian, ws0[k], ws1[k]);
+                }
             }
         }
-    });
+        l += 8;
+    }
     let mut l = 0;
     while l < n {
         let p = Params::<__m256>::lanes(env.params, b, l);
