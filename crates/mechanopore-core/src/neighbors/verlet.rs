@@ -515,7 +515,13 @@ impl<'a> PairCtx<'a> {
                 b.p.kp[l] = (kind[i] as usize * self.nk + kind[j] as usize) as u32;
             }
         }
-        for l in 0..if P { 0 } else { n } {
+        let mut from = 0;
+        #[cfg(target_arch = "x86_64")]
+        if !P && self.simd {
+            // SAFETY: simd is set only when the CPU has AVX2.
+            from = unsafe { self.prepare_avx2(b, n) };
+        }
+        for l in if P { 0..0 } else { from..n } {
             let (i, j) = (b.i[l] as usize, b.j[l] as usize);
             debug_assert!(i < len && j < len);
             // SAFETY: the list holds indices below the particle count only (it is built from the
@@ -756,6 +762,77 @@ impl<'a> PairCtx<'a> {
 }
 
 impl PairCtx<'_> {
+    /// The flush's preparation of the whole groups of four lanes below `n`: the identifiers
+    /// (min, max), the kind pairs, ṽ_i − ṽ_j and ½ (ω̃_i + ω̃_j), the scalar flush's operations,
+    /// on values loaded two by two into register halves. Returns where the scalar preparation
+    /// takes over.
+    ///
+    /// # Safety
+    /// The CPU has AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn prepare_avx2(&self, b: &mut Batch, n: usize) -> usize {
+        use std::arch::x86_64::*;
+        let w = self.w;
+        let len = self.id.len();
+        assert!(w.vx.len() == len && w.vy.len() == len && w.spin.len() == len);
+        let (pvx, pvy, pw, pid) = (
+            w.vx.as_ptr(),
+            w.vy.as_ptr(),
+            w.spin.as_ptr(),
+            self.id.as_ptr(),
+        );
+        assert!(self.kind.len() == len);
+        let (kind, nk) = (self.kind.as_ptr(), self.nk);
+        // SAFETY: the batch holds indices of this state only (below len).
+        let two = |p: *const f64, a: usize, c: usize| _mm_loadh_pd(_mm_load_sd(p.add(a)), p.add(c));
+        let four =
+            |p: *const f64, k: [usize; 4]| _mm256_set_m128d(two(p, k[2], k[3]), two(p, k[0], k[1]));
+        let ids = |k: [usize; 4]| {
+            _mm_setr_epi32(
+                *pid.add(k[0]) as i32,
+                *pid.add(k[1]) as i32,
+                *pid.add(k[2]) as i32,
+                *pid.add(k[3]) as i32,
+            )
+        };
+        let half = _mm256_set1_pd(0.5);
+        let mut l = 0;
+        while l + LANES <= n {
+            let i: [usize; 4] = core::array::from_fn(|q| b.i[l + q] as usize);
+            let j: [usize; 4] = core::array::from_fn(|q| b.j[l + q] as usize);
+            debug_assert!(i.iter().chain(&j).all(|&k| k < len));
+            let dvx = _mm256_sub_pd(four(pvx, i), four(pvx, j));
+            let dvy = _mm256_sub_pd(four(pvy, i), four(pvy, j));
+            let wbar = _mm256_mul_pd(half, _mm256_add_pd(four(pw, i), four(pw, j)));
+            // SAFETY: l + LANES <= n <= BATCH.
+            _mm256_storeu_pd(b.p.dvx.as_mut_ptr().add(l), dvx);
+            _mm256_storeu_pd(b.p.dvy.as_mut_ptr().add(l), dvy);
+            _mm256_storeu_pd(b.p.wbar.as_mut_ptr().add(l), wbar);
+            let (a, c) = (ids(i), ids(j));
+            _mm_storeu_si128(
+                b.p.id_lo.as_mut_ptr().add(l) as *mut __m128i,
+                _mm_min_epu32(a, c),
+            );
+            _mm_storeu_si128(
+                b.p.id_hi.as_mut_ptr().add(l) as *mut __m128i,
+                _mm_max_epu32(a, c),
+            );
+            if nk == 1 {
+                // one kind: every kind pair is 0
+                let kp = b.p.kp.as_mut_ptr().add(l) as *mut __m128i;
+                _mm_storeu_si128(kp, _mm_setzero_si128());
+            } else {
+                for q in 0..LANES {
+                    let (ki, kj) = (*kind.add(i[q]) as usize, *kind.add(j[q]) as usize);
+                    b.p.kp[l + q] = (ki * nk + kj) as u32;
+                }
+            }
+            l += LANES;
+        }
+        l
+    }
+
     /// `strip` with the AVX-512 scan (`scan_avx512`), which also prepares the batch.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
