@@ -503,13 +503,15 @@ class RunSettings(_Section):
         50,
         ge=1,
         description="Longest interval between two rebuilds of the neighbour list, which sort the "
-        "particles by cell (the list is also rebuilt when a particle moved more than skin/2).",
+        "particles by cell (the list is also rebuilt when a particle moved more than skin/2, "
+        "measured from the middle of all the displacements).",
     )
     skin: float = Field(
         0.3,
         gt=0,
         description="Verlet skin of the neighbour list (rc): pairs within the cutoff + skin are "
-        "listed, and the list is rebuilt when a particle moved more than skin/2. Speed only: the "
+        "listed, and the list is rebuilt when a particle moved more than skin/2 from the middle of "
+        "all the displacements (so a flow that carries the whole fluid does not). Speed only: the "
         "forces do not depend on it.",
     )
 

@@ -8,9 +8,12 @@ after. They were re-pinned for trajectory version 3 (the Verlet neighbour list);
 frame times, steps and inside counts kept their hashes, the bead and centre positions did not.
 When ``integrator.pair_precision`` became ``"mixed"`` by default, the pins of the double
 kernel were kept (the runs name it) and those of the mixed kernel, the default, were added:
-each precision's bits are pinned. They change only with the engine's trajectory (re-pin them
-together with ``crates/mechanopore-core/tests/fingerprint.rs`` and a ``TRAJECTORY_VERSION``
-bump) or with a deliberate change of the protocol, said in docs/decisions.md."""
+each precision's bits are pinned. Both were re-pinned for trajectory version 4 (the list's
+rebuild rule measured from the middle of the displacements): again the transit's frame times,
+steps and counts kept their hashes, the positions and the run's outputs did not. They change
+only with the engine's trajectory (re-pin them together with
+``crates/mechanopore-core/tests/fingerprint.rs`` and a ``TRAJECTORY_VERSION`` bump) or with a
+deliberate change of the protocol, said in docs/decisions.md."""
 
 from __future__ import annotations
 
@@ -29,23 +32,23 @@ TRANSIT_PINS = {
     "double": {
         "time": "8dd490c89ff527c7",
         "step": "e26aeac9304893d7",
-        "beads": "ab97a083b091c62c",
-        "centre": "aaa36e91ad9e9bfb",
+        "beads": "ebd52385e323d86b",
+        "centre": "bb53c189820360d8",
         "n_inside": "c0789c317b1c392f",
         "n_wrong_side": "ddaa86e8c6cd19b5",
     },
     "mixed": {
         "time": "8dd490c89ff527c7",
         "step": "e26aeac9304893d7",
-        "beads": "eb1efe4f184c18dd",
-        "centre": "de88f0bfda4581e8",
+        "beads": "5e314799fb7f9bb7",
+        "centre": "2a9c198db199fa30",
         "n_inside": "c0789c317b1c392f",
         "n_wrong_side": "ddaa86e8c6cd19b5",
     },
 }
 RUN_PINS = {
-    "double": {"thermo": "ea93d77b193120b8", "x": "a2a76ca8a4133d4b", "fields": "8e67a3aba3e0e99d"},
-    "mixed": {"thermo": "8392418eec8db422", "x": "a6ab29d581dad254", "fields": "8650e6cf69ec07de"},
+    "double": {"thermo": "fc700e6d6fd13050", "x": "414043de10bfea86", "fields": "5d4b3f770c9c9365"},
+    "mixed": {"thermo": "acb4b3476ebffbf1", "x": "184bf1153acdfc3a", "fields": "bd5baf65ec4d201c"},
 }
 PRECISIONS = pytest.mark.parametrize("precision", ["double", "mixed"])
 
@@ -55,7 +58,7 @@ def _h(data: bytes) -> str:
 
 
 pytestmark = pytest.mark.skipif(
-    _core.TRAJECTORY_VERSION != 3, reason="pinned at trajectory version 3: re-pin"
+    _core.TRAJECTORY_VERSION != 4, reason="pinned at trajectory version 4: re-pin"
 )
 
 

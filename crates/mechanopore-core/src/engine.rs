@@ -5,8 +5,9 @@
 //! 1. the drift (`integrate/drift.rs`) with the wall-crossing rule (`walls/crossing.rs`), then
 //!    the bounce-back of impermeable membranes (`membranes/bounce.rs`);
 //! 2. the rebuild of the Verlet list where its rule asks for one (`neighbors/verlet.rs`: a
-//!    particle moved more than skin/2 since the last rebuild, or the step is a multiple of
-//!    `sort_every`), which also sorts the state arrays into cell order;
+//!    particle moved more than skin/2 since the last rebuild, measured from the middle of all
+//!    the displacements, or the step is a multiple of `sort_every`), which also sorts the state
+//!    arrays into cell order;
 //! 3. the forces at the predicted velocities (`integrate/predict.rs`): the list's pair loop
 //!    (`neighbors/verlet.rs`, evaluated by `pairs.rs` with the kernel of `forces/fdpd.rs`), the
 //!    long pairs (`neighbors/long.rs`), the membranes (`membranes/`), the walls and the body

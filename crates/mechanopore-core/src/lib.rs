@@ -78,7 +78,11 @@ pub mod walls;
 ///   trajectory (not its statistics); checkpoints carry the reference positions `x_ref`, `y_ref`.
 ///   The Gaussian noise also changed in this version: its logarithm and sine/cosine are
 ///   `portable.rs`'s instead of the platform's libm, so its bits are the same on every machine.
-pub const TRAJECTORY_VERSION: u32 = 3;
+/// - 4: the list's rebuild rule measures each displacement from the middle of all the
+///   displacements' range (`neighbors/verlet.rs`), so a flow that carries the whole fluid no
+///   longer forces a rebuild; the rebuilds fall at other steps, which changes the bits of every
+///   trajectory (not its statistics: the list holds every interacting pair either way).
+pub const TRAJECTORY_VERSION: u32 = 4;
 
 pub use engine::Engine;
 pub use error::{Error, Result};

@@ -143,7 +143,8 @@ pub struct Model {
     pub sort_every: u64,
     /// The Verlet skin of the neighbour list (length units): pairs within the grid cutoff +
     /// `skin` are listed, and the list is rebuilt when a particle has moved more than
-    /// `skin / 2` since the last rebuild. Only speed depends on it, not the forces.
+    /// `skin / 2` since the last rebuild (measured from the middle of all the displacements,
+    /// `neighbors/verlet.rs`). Only speed depends on it, not the forces.
     #[serde(default = "default_skin")]
     pub skin: f64,
     /// Capsules (ring + centre bead) and their elastic constants; none for a plain fluid.

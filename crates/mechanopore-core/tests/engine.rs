@@ -173,6 +173,36 @@ fn verlet_list_equals_brute_force_at_every_step() {
     }
 }
 
+/// The rebuild rule measures displacements from the middle of their range (module docs of
+/// `neighbors/verlet.rs`): a fluid carried at 40 rc/τ along x and sheared along y (a particle
+/// crosses the skin in two steps) keeps a list whose forces equal the brute-force oracle's at
+/// every step, and the list is rebuilt far less often than every step (a rule on the raw
+/// displacements would rebuild it at every step).
+#[test]
+fn a_carried_fluid_keeps_its_list() {
+    let mut m = model(12.0, 9.0, true);
+    m.sort_every = 1000;
+    let mut s = fluid(&m, 3.0, 11);
+    for k in 0..s.len() {
+        s.vx[k] += 40.0 + 2.0 * (s.y[k] - 4.5) / 9.0;
+        s.vy[k] -= 10.0;
+    }
+    let mut e = engine(m, s, 2);
+    e.run(1).unwrap();
+    let r0 = e.list_rebuilds();
+    for step in 0..60 {
+        e.run(1).unwrap();
+        let (fx, fy, tq) = e.evaluate_forces();
+        let (bx, by, bt) = e.evaluate_forces_bruteforce();
+        assert!(max_rel_diff(&fx, &bx) < 1e-12, "fx {step}");
+        assert!(max_rel_diff(&fy, &by) < 1e-12, "fy {step}");
+        assert!(max_rel_diff(&tq, &bt) < 1e-12, "tq {step}");
+    }
+    let every = 60.0 / (e.list_rebuilds() - r0).max(1) as f64;
+    println!("carried fluid: the list is rebuilt every {every:.1} steps");
+    assert!(every >= 4.0, "rebuilt every {every} steps");
+}
+
 /// A restart between two rebuilds (the snapshot's positions differ from its reference
 /// positions, so the new engine must rebuild the old list from them) is bitwise the same; a
 /// snapshot without references still restarts (the list is rebuilt from the positions).

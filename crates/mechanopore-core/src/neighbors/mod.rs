@@ -1,7 +1,8 @@
 //! Neighbours: who interacts with whom, in an order that does not depend on the thread count.
 //!
 //! The Verlet list (`verlet.rs`) lists the pairs within the grid cutoff + a skin; at each
-//! rebuild (a particle moved more than skin/2, or every `sort_every` steps) the particles are
+//! rebuild (a particle moved more than skin/2 from the middle of all the displacements, or every
+//! `sort_every` steps) the particles are
 //! binned by a counting sort (`cells.rs`; cells of at least the list cutoff, x-major order) and
 //! the state arrays themselves are permuted into that order. Between rebuilds there is no
 //! binning and no gather: the pair loop reads the sorted state arrays (and the predicted

@@ -8,12 +8,19 @@
 //! |r_i − r_j| < r_list (through the stencil's periodic shift) is listed, in that order. The
 //! positions of the rebuild are kept in `State::x_ref`, `y_ref`.
 //!
-//! **Rule.** The list is rebuilt when some particle has moved more than skin/2 (minimum image)
-//! since the last rebuild — then every pair closer than r_grid now was closer than r_list at the
-//! rebuild, so the list still holds every interacting pair — and at every step that is a
-//! multiple of `Model::sort_every`. The test is a max reduction over fixed chunks, so it does not
-//! depend on the thread count. A box too small for three list cells shrinks the skin (to at
-//! least 0: then the list is rebuilt whenever anything moved).
+//! **Rule.** Let d_i be particle i's displacement since the last rebuild (minimum image) and s
+//! any vector common to all particles. The list is rebuilt when some |d_i − s| exceeds skin/2 —
+//! otherwise |r_ij(now)| ≤ |r_ij(rebuild)| + |d_i − s| + |d_j − s|, so every pair closer than
+//! r_grid now was closer than r_list = r_grid + skin at the rebuild and the list still holds
+//! every interacting pair — and at every step that is a multiple of `Model::sort_every`. The
+//! test takes s = 0 first (one pass, which also finds the displacements' range), and only if
+//! that fails s = the middle of the range along each axis, so a fluid carried by a
+//! flow is judged by how far its particles moved apart, not by how far the flow carried them
+//! all: in a developed Poiseuille flow at f = 0.06 (mean 3 rc/τ) the list lasted 9.8 steps
+//! instead of 5.6 with s = 0, at f = 0.5 (mean 25 rc/τ) 2 steps instead of 1 (2026-12-22,
+//! docs/decisions.md). The reductions (min, max) are exact and taken over fixed chunks, so the
+//! test does not depend on the thread count. A box too small for three list cells shrinks the
+//! skin (to at least 0: then the list is rebuilt whenever the particles moved apart).
 //!
 //! **Restart.** The list is a function of the reference positions and the array order only: an
 //! engine built from a snapshot that carries `x_ref`, `y_ref` bins the references (already in
@@ -148,8 +155,8 @@ impl VerletList {
         self.rebuilds
     }
 
-    /// Whether some particle moved more than skin/2 since the last rebuild (or there are no
-    /// reference positions).
+    /// Whether some particle moved more than skin/2 since the last rebuild, measured from the
+    /// middle of all displacements' range (module docs), or there are no reference positions.
     pub(crate) fn needs_rebuild(&self, pool: &Pool, st: &State, d: Domain) -> bool {
         let n = st.len();
         if st.x_ref.len() != n || self.strips.is_empty() {
@@ -157,12 +164,55 @@ impl VerletList {
         }
         let (hx, hy) = (0.5 * d.lx, 0.5 * d.ly);
         let periodic_y = d.periodic_y;
+        let disp = |i: usize| {
+            let dx = image(st.x[i] - st.x_ref[i], d.lx, hx);
+            let dy = st.y[i] - st.y_ref[i];
+            let dy = if periodic_y { image(dy, d.ly, hy) } else { dy };
+            (dx, dy)
+        };
+        // first the plain rule (s = 0) and the displacements' range along each axis; min and
+        // max are exact and do not depend on the order of the reduction (so neither on the
+        // thread count)
+        let first = pool.map(chunks(n), |c| {
+            let mut m = 0.0f64;
+            let mut r = [
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+            ];
+            for i in chunk(c, n) {
+                let (dx, dy) = disp(i);
+                m = m.max(dx * dx + dy * dy);
+                r = [r[0].min(dx), r[1].max(dx), r[2].min(dy), r[3].max(dy)];
+            }
+            (m, r)
+        });
+        let none = [
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        let (m, r) = first.into_iter().fold((0.0f64, none), |(m, r), (mq, q)| {
+            let r = [
+                r[0].min(q[0]),
+                r[1].max(q[1]),
+                r[2].min(q[2]),
+                r[3].max(q[3]),
+            ];
+            (m.max(mq), r)
+        });
+        if m <= self.rebuild_disp2 {
+            return false;
+        }
+        // then from the middle of the range
+        let (mx, my) = (0.5 * (r[0] + r[1]), 0.5 * (r[2] + r[3]));
         let max = pool.map(chunks(n), |c| {
             let mut m = 0.0f64;
             for i in chunk(c, n) {
-                let dx = image(st.x[i] - st.x_ref[i], d.lx, hx);
-                let dy = st.y[i] - st.y_ref[i];
-                let dy = if periodic_y { image(dy, d.ly, hy) } else { dy };
+                let (dx, dy) = disp(i);
+                let (dx, dy) = (dx - mx, dy - my);
                 m = m.max(dx * dx + dy * dy);
             }
             m
