@@ -14,11 +14,7 @@ fn capsule_forces_equal_brute_force() {
         m.capsules[0].bonded_conservative = bonded;
         let mut e = engine(m, s, 2);
         e.run(120).unwrap();
-        let (fx, fy, tq) = e.evaluate_forces();
-        let (bx, by, bt) = e.evaluate_forces_bruteforce();
-        assert!(max_rel_diff(&fx, &bx) < 1e-12, "fx bonded={bonded}");
-        assert!(max_rel_diff(&fy, &by) < 1e-12, "fy bonded={bonded}");
-        assert!(max_rel_diff(&tq, &bt) < 1e-12, "tq bonded={bonded}");
+        assert_forces_are_the_oracles(&mut e, &format!("bonded={bonded}"));
     }
 }
 
@@ -173,11 +169,7 @@ fn bending_forces_equal_brute_force() {
     m.capsules[0].membrane = mechanopore_core::membranes::Membrane::Impermeable;
     let mut e = engine(m, s, 2);
     e.run(120).unwrap();
-    let (fx, fy, tq) = e.evaluate_forces();
-    let (bx, by, bt) = e.evaluate_forces_bruteforce();
-    assert!(max_rel_diff(&fx, &bx) < 1e-12);
-    assert!(max_rel_diff(&fy, &by) < 1e-12);
-    assert!(max_rel_diff(&tq, &bt) < 1e-12);
+    assert_forces_are_the_oracles(&mut e, "impermeable ring with bending");
 }
 
 /// Two impermeable capsules side by side (one across the periodic seam): each keeps its own

@@ -138,6 +138,17 @@ pub fn with_capsule(m: &mut Model, s: &mut State, cx: f64, cy: f64, r0: f64, nc:
     });
 }
 
+/// The engine's forces and torques at its current state (list, long pairs, membranes, walls)
+/// equal the brute-force oracle's to 10⁻¹² of the largest magnitude; `what` names the case.
+pub fn assert_forces_are_the_oracles(e: &mut Engine, what: &str) {
+    let (fx, fy, tq) = e.evaluate_forces();
+    let (bx, by, bt) = e.evaluate_forces_bruteforce();
+    for (name, a, b) in [("fx", &fx, &bx), ("fy", &fy, &by), ("torque", &tq, &bt)] {
+        let d = max_rel_diff(a, b);
+        assert!(d < 1e-12, "{name} {what}: relative difference {d:.2e}");
+    }
+}
+
 /// Largest absolute difference relative to the largest magnitude of `b` (at least 1).
 pub fn max_rel_diff(a: &[f64], b: &[f64]) -> f64 {
     let scale = b.iter().fold(1.0f64, |m, v| m.max(v.abs()));

@@ -15,11 +15,7 @@ fn cell_list_equals_brute_force() {
         let s = fluid(&m, 3.0, 3);
         let mut e = engine(m, s, 2);
         e.run(120).unwrap();
-        let (fx, fy, tq) = e.evaluate_forces();
-        let (bx, by, bt) = e.evaluate_forces_bruteforce();
-        assert!(max_rel_diff(&fx, &bx) < 1e-12, "fx periodic={periodic}");
-        assert!(max_rel_diff(&fy, &by) < 1e-12, "fy periodic={periodic}");
-        assert!(max_rel_diff(&tq, &bt) < 1e-12, "torque periodic={periodic}");
+        assert_forces_are_the_oracles(&mut e, &format!("periodic={periodic}"));
     }
 }
 
@@ -163,11 +159,7 @@ fn verlet_list_equals_brute_force_at_every_step() {
         let mut e = engine(m, s, 2);
         for step in 0..80 {
             e.run(1).unwrap();
-            let (fx, fy, tq) = e.evaluate_forces();
-            let (bx, by, bt) = e.evaluate_forces_bruteforce();
-            assert!(max_rel_diff(&fx, &bx) < 1e-12, "fx {periodic} {step}");
-            assert!(max_rel_diff(&fy, &by) < 1e-12, "fy {periodic} {step}");
-            assert!(max_rel_diff(&tq, &bt) < 1e-12, "tq {periodic} {step}");
+            assert_forces_are_the_oracles(&mut e, &format!("periodic={periodic} step {step}"));
         }
         assert!(e.list_rebuilds() > 2, "the run rebuilt the list");
     }
@@ -192,11 +184,7 @@ fn a_carried_fluid_keeps_its_list() {
     let r0 = e.list_rebuilds();
     for step in 0..60 {
         e.run(1).unwrap();
-        let (fx, fy, tq) = e.evaluate_forces();
-        let (bx, by, bt) = e.evaluate_forces_bruteforce();
-        assert!(max_rel_diff(&fx, &bx) < 1e-12, "fx {step}");
-        assert!(max_rel_diff(&fy, &by) < 1e-12, "fy {step}");
-        assert!(max_rel_diff(&tq, &bt) < 1e-12, "tq {step}");
+        assert_forces_are_the_oracles(&mut e, &format!("step {step}"));
     }
     let every = 60.0 / (e.list_rebuilds() - r0).max(1) as f64;
     println!("carried fluid: the list is rebuilt every {every:.1} steps");
@@ -310,10 +298,7 @@ fn sliding_walls_shear_the_fluid() {
     e.set_dt(0.0005).unwrap();
     e.run(400).unwrap();
     e.set_dt(0.005).unwrap();
-    let (fx, fy, tq) = e.evaluate_forces();
-    let (bx, by, bt) = e.evaluate_forces_bruteforce();
-    assert!(max_rel_diff(&fx, &bx) < 1e-12 && max_rel_diff(&fy, &by) < 1e-12);
-    assert!(max_rel_diff(&tq, &bt) < 1e-12);
+    assert_forces_are_the_oracles(&mut e, "sliding walls");
     // momentum diffuses across in H²/ν ≈ 60 τ (ν = η/ρ ≈ 7): 150 τ to reach the steady profile
     e.run(30000).unwrap();
     let nb = 10;
