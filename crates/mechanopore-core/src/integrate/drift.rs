@@ -7,10 +7,10 @@
 //! candidate segment (`far`): the wall force of such a particle is the body force alone, which
 //! `forces/wall.rs` then adds without the wall search.
 //!
-//! **Vector path.** Between walls (not periodic in y) on the AVX-512 path, eight consecutive
-//! particles (on the AVX2 path four) are drifted at once when all of them are the plain case: a step within the limit,
-//! the new position inside the box along x (no wrap) and within the fluid band along y, in a
-//! cell with no candidate segment that is not solid (`Walls::quiet`). For those the scalar code
+//! **Vector path.** Between walls (not periodic in y), eight consecutive particles on the
+//! AVX-512 path (four on the AVX2 path) are drifted at once when all of them are the plain case:
+//! a step within the limit, the new position inside the box along x (no wrap) and within the
+//! fluid band along y, in a cell with no candidate segment that is not solid (`Walls::quiet`). For those the scalar code
 //! crosses no wall, wraps nothing and raises no error, so the result is the same IEEE operations
 //! (Δt v + ½ Δt² F/m as two products and a sum, no FMA; the cell by a correctly rounded division
 //! and truncation), the flag far = 1, and the same bounce-back candidates in index order. Any
@@ -219,30 +219,32 @@ impl Drift<'_> {
         let n = st.len();
         let p = StatePtrs::new(st);
         let ids = &st.id;
+        // the vector drift's constants, where the path has one and the CPU has the path
         #[cfg(target_arch = "x86_64")]
-        let lanes = match path {
-            SimdPath::Avx512 => 8,
-            SimdPath::Avx2 => 4,
-            SimdPath::Scalar => 0,
+        let plain = {
+            let lanes = match path {
+                SimdPath::Avx512 => 8,
+                SimdPath::Avx2 => 4,
+                SimdPath::Scalar => 0,
+            };
+            let vector = lanes > 0 && path.supported();
+            (vector && has_walls && !periodic_y && far.is_some()).then(|| {
+                let (csx, csy, ncx, ncy) = walls.grid();
+                Plain {
+                    dt,
+                    half_dt2_m,
+                    max_disp2,
+                    lx: domain.lx,
+                    ly,
+                    csx,
+                    csy,
+                    ncx: ncx as i32,
+                    ncy: ncy as i32,
+                    quiet: walls.quiet(),
+                    lanes,
+                }
+            })
         };
-        debug_assert!(path.supported());
-        let vector = lanes > 0 && path.supported();
-        let plain = (vector && has_walls && !periodic_y && far.is_some()).then(|| {
-            let (csx, csy, ncx, ncy) = walls.grid();
-            Plain {
-                dt,
-                half_dt2_m,
-                max_disp2,
-                lx: domain.lx,
-                ly,
-                csx,
-                csy,
-                ncx: ncx as i32,
-                ncy: ncy as i32,
-                quiet: walls.quiet(),
-                lanes,
-            }
-        });
         #[cfg(not(target_arch = "x86_64"))]
         let _ = path;
         let results: Vec<ChunkResult> = pool.map(chunks(n), |c| {

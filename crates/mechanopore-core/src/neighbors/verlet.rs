@@ -170,39 +170,35 @@ impl VerletList {
             let dy = if periodic_y { image(dy, d.ly, hy) } else { dy };
             (dx, dy)
         };
-        // first the plain rule (s = 0) and the displacements' range along each axis; min and
-        // max are exact and do not depend on the order of the reduction (so neither on the
-        // thread count)
-        let first = pool.map(chunks(n), |c| {
-            let mut m = 0.0f64;
-            let mut r = [
-                f64::INFINITY,
-                f64::NEG_INFINITY,
-                f64::INFINITY,
-                f64::NEG_INFINITY,
-            ];
-            for i in chunk(c, n) {
-                let (dx, dy) = disp(i);
-                m = m.max(dx * dx + dy * dy);
-                r = [r[0].min(dx), r[1].max(dx), r[2].min(dy), r[3].max(dy)];
-            }
-            (m, r)
-        });
-        let none = [
+        // first the plain rule (s = 0) and the displacements' range along each axis, as
+        // (min dx, max dx, min dy, max dy); min and max are exact and do not depend on the
+        // order of the reduction (so neither on the thread count)
+        const NONE: [f64; 4] = [
             f64::INFINITY,
             f64::NEG_INFINITY,
             f64::INFINITY,
             f64::NEG_INFINITY,
         ];
-        let (m, r) = first.into_iter().fold((0.0f64, none), |(m, r), (mq, q)| {
-            let r = [
+        let join = |r: [f64; 4], q: [f64; 4]| {
+            [
                 r[0].min(q[0]),
                 r[1].max(q[1]),
                 r[2].min(q[2]),
                 r[3].max(q[3]),
-            ];
-            (m.max(mq), r)
+            ]
+        };
+        let first = pool.map(chunks(n), |c| {
+            let (mut m, mut r) = (0.0f64, NONE);
+            for i in chunk(c, n) {
+                let (dx, dy) = disp(i);
+                m = m.max(dx * dx + dy * dy);
+                r = join(r, [dx, dx, dy, dy]);
+            }
+            (m, r)
         });
+        let (m, r) = first
+            .into_iter()
+            .fold((0.0f64, NONE), |(m, r), (mq, q)| (m.max(mq), join(r, q)));
         if m <= self.rebuild_disp2 {
             return false;
         }
