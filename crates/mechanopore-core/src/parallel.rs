@@ -25,6 +25,17 @@ impl<T> SyncPtr<T> {
     pub(crate) unsafe fn at(self, i: usize) -> *mut T {
         self.0.add(i)
     }
+
+    /// The elements `r` as a slice (loops over slices vectorise; over `at` they do not, the
+    /// compiler having to assume that the pointers alias).
+    ///
+    /// # Safety
+    /// `r` is in bounds and no other task touches it while the slice lives.
+    #[inline(always)]
+    #[allow(clippy::mut_from_ref)]
+    pub(crate) unsafe fn slice<'a>(self, r: std::ops::Range<usize>) -> &'a mut [T] {
+        std::slice::from_raw_parts_mut(self.0.add(r.start), r.end - r.start)
+    }
 }
 
 /// Indices per chunk of the per-particle loops.

@@ -163,18 +163,40 @@ impl<'a> WallCtx<'a> {
         let far = far.filter(|f| f.len() == n && self.has_walls);
         let wall_virial: Vec<f64> = pool.map(chunks(n), |c| {
             let mut v = 0.0;
-            for k in chunk(c, n) {
-                let (fx, fy, tq) = if far.is_some_and(|f| f[k] != 0) {
-                    (self.bf[0], self.bf[1], 0.0)
-                } else {
-                    self.force(st, work, k, &mut v)
-                };
-                // SAFETY: chunks are disjoint ranges of k; pair phases are finished.
+            let range = chunk(c, n);
+            let mut k = range.start;
+            while k < range.end {
+                // a run of flagged particles (cell order keeps them together): the body force
+                // alone, added as one loop over slices, which the compiler vectorises (the same
+                // additions, bit for bit; + 0.0 to the torque as the search's sum gives it)
+                let run = far.map_or(0, |f| {
+                    f[k..range.end].iter().take_while(|&&g| g != 0).count()
+                });
+                if run > 0 {
+                    // SAFETY: chunks are disjoint ranges of k; pair phases are finished; the run
+                    // lies within this chunk.
+                    let (fx, fy, tq) = unsafe {
+                        (
+                            out.fx.slice(k..k + run),
+                            out.fy.slice(k..k + run),
+                            out.tq.slice(k..k + run),
+                        )
+                    };
+                    let (bx, by) = (self.bf[0], self.bf[1]);
+                    fx.iter_mut().for_each(|f| *f += bx);
+                    fy.iter_mut().for_each(|f| *f += by);
+                    tq.iter_mut().for_each(|t| *t += 0.0);
+                    k += run;
+                    continue;
+                }
+                let (fx, fy, tq) = self.force(st, work, k, &mut v);
+                // SAFETY: as above.
                 unsafe {
                     *out.fx.at(k) += fx;
                     *out.fy.at(k) += fy;
                     *out.tq.at(k) += tq;
                 }
+                k += 1;
             }
             v
         });

@@ -36,21 +36,32 @@ impl Kick {
         } = *self;
         let p = StatePtrs::new(st);
         pool.for_each(chunks(n), |c| {
-            for k in chunk(c, n) {
-                let i = k;
-                // SAFETY: chunks are disjoint ranges of indices.
-                unsafe {
-                    *p.vx.at(i) += half_dt * (*p.fx.at(i) + w.fx[k]) * inv_m;
-                    *p.vy.at(i) += half_dt * (*p.fy.at(i) + w.fy[k]) * inv_m;
-                    *p.fx.at(i) = w.fx[k];
-                    *p.fy.at(i) = w.fy[k];
-                    if spin_on {
-                        *p.spin.at(i) += half_dt * (*p.torque.at(i) + w.tq[k]) * inv_i;
-                        *p.torque.at(i) = w.tq[k];
-                    } else {
-                        *p.torque.at(i) = 0.0;
-                    }
+            let r = chunk(c, n);
+            // SAFETY: chunks are disjoint ranges of indices.
+            let (vx, vy, spin, fx, fy, tq) = unsafe {
+                (
+                    p.vx.slice(r.clone()),
+                    p.vy.slice(r.clone()),
+                    p.spin.slice(r.clone()),
+                    p.fx.slice(r.clone()),
+                    p.fy.slice(r.clone()),
+                    p.torque.slice(r.clone()),
+                )
+            };
+            let (wfx, wfy, wtq) = (&w.fx[r.clone()], &w.fy[r.clone()], &w.tq[r]);
+            for k in 0..vx.len() {
+                vx[k] += half_dt * (fx[k] + wfx[k]) * inv_m;
+                vy[k] += half_dt * (fy[k] + wfy[k]) * inv_m;
+            }
+            fx.copy_from_slice(wfx);
+            fy.copy_from_slice(wfy);
+            if spin_on {
+                for k in 0..spin.len() {
+                    spin[k] += half_dt * (tq[k] + wtq[k]) * inv_i;
                 }
+                tq.copy_from_slice(wtq);
+            } else {
+                tq.fill(0.0);
             }
         });
     }

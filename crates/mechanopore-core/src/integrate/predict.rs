@@ -16,21 +16,38 @@ pub(crate) fn predict(pool: &Pool, st: &State, model: &Model, lambda_dt: f64, w:
     let spin_on = model.spin;
     let wp = w.ptrs();
     pool.for_each(chunks(n), |c| {
-        for k in chunk(c, n) {
-            let i = k;
-            // SAFETY: chunks are disjoint ranges of k.
-            unsafe {
-                *wp.vx.at(k) = st.vx[i] + km * st.fx[i];
-                *wp.vy.at(k) = st.vy[i] + km * st.fy[i];
-                *wp.spin.at(k) = if spin_on {
-                    st.spin[i] + ki * st.torque[i]
-                } else {
-                    0.0
-                };
-                *wp.fx.at(k) = 0.0;
-                *wp.fy.at(k) = 0.0;
-                *wp.tq.at(k) = 0.0;
-            }
+        let r = chunk(c, n);
+        // SAFETY: chunks are disjoint ranges of k.
+        let (vx, vy, spin, fx, fy, tq) = unsafe {
+            (
+                wp.vx.slice(r.clone()),
+                wp.vy.slice(r.clone()),
+                wp.spin.slice(r.clone()),
+                wp.fx.slice(r.clone()),
+                wp.fy.slice(r.clone()),
+                wp.tq.slice(r.clone()),
+            )
+        };
+        let (svx, svy, sfx, sfy) = (
+            &st.vx[r.clone()],
+            &st.vy[r.clone()],
+            &st.fx[r.clone()],
+            &st.fy[r.clone()],
+        );
+        for k in 0..r.len() {
+            vx[k] = svx[k] + km * sfx[k];
+            vy[k] = svy[k] + km * sfy[k];
         }
+        if spin_on {
+            let (sw, stq) = (&st.spin[r.clone()], &st.torque[r]);
+            for k in 0..spin.len() {
+                spin[k] = sw[k] + ki * stq[k];
+            }
+        } else {
+            spin.fill(0.0);
+        }
+        fx.fill(0.0);
+        fy.fill(0.0);
+        tq.fill(0.0);
     });
 }

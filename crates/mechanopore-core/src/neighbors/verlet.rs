@@ -487,6 +487,17 @@ struct Batch {
     out: PairOut,
 }
 
+impl Batch {
+    fn new() -> Batch {
+        Batch {
+            i: [0; BATCH],
+            j: [0; BATCH],
+            p: PairBatch::default(),
+            out: PairOut::default(),
+        }
+    }
+}
+
 impl VerletList {
     /// Adds the pair forces of the list to `work.fx`, `fy`, `tq` (positions, identifiers and
     /// kinds from `st`, predicted velocities from `work`): the strips in two phases (even strips
@@ -660,12 +671,7 @@ impl<'a> PairCtx<'a> {
             return unsafe { self.strip_avx2::<T>(l, out) };
         }
         let mut virial = 0.0;
-        let mut b = Batch {
-            i: [0; BATCH],
-            j: [0; BATCH],
-            p: PairBatch::default(),
-            out: PairOut::default(),
-        };
+        let mut b = Batch::new();
         let (hx, hy) = (0.5 * self.lx, 0.5 * self.ly);
         for i in l.i0..l.i1 {
             let (a, e) = (l.start[i - l.i0] as usize, l.start[i - l.i0 + 1] as usize);
@@ -691,12 +697,7 @@ impl<'a> PairCtx<'a> {
     #[target_feature(enable = "avx2")]
     unsafe fn strip_avx2<const T: bool>(&self, l: &StripList, out: &ForcePtrs) -> f64 {
         let mut virial = 0.0;
-        let mut b = Batch {
-            i: [0; BATCH],
-            j: [0; BATCH],
-            p: PairBatch::default(),
-            out: PairOut::default(),
-        };
+        let mut b = Batch::new();
         for i in l.i0..l.i1 {
             let (a, e) = (l.start[i - l.i0] as usize, l.start[i - l.i0 + 1] as usize);
             if a < e {
@@ -884,12 +885,7 @@ impl PairCtx<'_> {
     #[target_feature(enable = "avx512f")]
     unsafe fn strip_avx512<const T: bool>(&self, l: &StripList, out: &ForcePtrs) -> f64 {
         let mut virial = 0.0;
-        let mut b = Batch {
-            i: [0; BATCH],
-            j: [0; BATCH],
-            p: PairBatch::default(),
-            out: PairOut::default(),
-        };
+        let mut b = Batch::new();
         let len = self.x.len();
         assert!(self.y.len() == len && self.id.len() == len);
         assert!(self.w.vx.len() == len && self.w.vy.len() == len && self.w.spin.len() == len);
