@@ -217,7 +217,8 @@ impl Engine {
         ]
     }
 
-    /// Entries of the neighbour list (each listed pair once).
+    /// Entries of the neighbour list (each listed pair once, and each particle's own entries
+    /// that fill its last group of four).
     pub fn list_entries(&self) -> usize {
         self.list.entries()
     }

@@ -5,8 +5,9 @@
 //! r_list = r_grid + skin (`cells.rs`, x-major), the state arrays are permuted into that cell
 //! order, and for each particle i the half stencil of its cell — its own cell from i + 1, then
 //! (cx, cy+1), (cx+1, cy−1), (cx+1, cy), (cx+1, cy+1) — is walked and every j with
-//! |r_i − r_j| < r_list (through the stencil's periodic shift) is listed, in that order. The
-//! positions of the rebuild are kept in `State::x_ref`, `y_ref`.
+//! |r_i − r_j| < r_list (through the stencil's periodic shift) is listed, in that order; then
+//! i itself fills its last group of four (at least one group per particle: a pair at r² = 0,
+//! which every scan rejects). The positions of the rebuild are kept in `State::x_ref`, `y_ref`.
 //!
 //! **Rule.** Let d_i be particle i's displacement since the last rebuild (minimum image) and s
 //! any vector common to all particles. The list is rebuilt when some |d_i − s| exceeds skin/2 —
@@ -37,7 +38,8 @@
 //! **Evaluation.** Each listed pair takes the minimum image of r_i − r_j (a compare and a
 //! select per axis: |r_i − r_j| < lx since positions lie in [0, lx)), is accepted when
 //! 0 < r² < the largest grid cutoff², and is compacted branch-free into a batch whose noise and
-//! forces `pairs` evaluates (SIMD where the CPU has AVX2). The AVX2 candidate scan loads four
+//! forces `pairs` evaluates (SIMD where the CPU has AVX2). The AVX2 candidate scan runs over a
+//! strip's groups of four in one loop (i moves on after its last group), loads four
 //! listed j at a time and computes the same dx, dy, r² with the same IEEE operations as the
 //! scalar loop, and pushes the accepted lanes in list order, so both paths make the same
 //! batches and trajectories do not depend on the CPU. On the AVX-512 path (`SimdPath::Avx512`)
@@ -75,14 +77,17 @@ pub(crate) struct PairSetup<'a> {
 }
 
 /// The list of one strip: particles `i0..i1`; the neighbours of i are
-/// `j[start[i − i0] .. start[i − i0 + 1]]`. `j` carries `PAD` padding entries (index 0) so
-/// that the vector scans may load whole registers past the end (those lanes are masked off).
+/// `j[start[i − i0] .. start[i − i0 + 1]]`, padded with i itself to a multiple of four entries
+/// (a pair at r² = 0, which every scan rejects). `j` carries `PAD` padding entries (index 0)
+/// so that the AVX-512 scan may load whole registers past the end (those lanes are masked off).
 #[derive(Debug, Clone, Default)]
 struct StripList {
     i0: usize,
     i1: usize,
     start: Vec<u32>,
     j: Vec<u32>,
+    /// Bit g (of word g / 64) set where group g of four entries is the last of its i.
+    last: Vec<u64>,
 }
 
 /// Padding entries after a strip's neighbours: one register of the AVX-512 scan (8 indices).
@@ -119,12 +124,13 @@ impl VerletList {
         let lists = self
             .strips
             .iter()
-            .map(|s| 4 * (s.start.capacity() + s.j.capacity()))
+            .map(|s| 4 * (s.start.capacity() + s.j.capacity()) + 8 * s.last.capacity())
             .sum();
         (lists, self.cells.heap_bytes())
     }
 
-    /// Listed neighbours (entries of the pair lists, padding excluded).
+    /// Entries of the pair lists (the self entries that fill each particle's last group
+    /// included, the `PAD` tail excluded).
     pub(crate) fn entries(&self) -> usize {
         self.strips.iter().map(|s| s.j.len() - PAD).sum()
     }
@@ -279,10 +285,12 @@ impl VerletList {
             i1: l1,
             start,
             j,
+            last,
         } = list;
         (*l0, *l1) = (i0, i1);
         start.clear();
         j.clear();
+        last.clear();
         start.reserve_exact(i1 - i0 + 1);
         // about 7.5 neighbours per particle in the paper fluid (half the pairs within
         // r_grid + skin); grown by at most an eighth at a time (`reserve_some`)
@@ -320,13 +328,26 @@ impl VerletList {
                     up.map(|(y, sy)| (cxn, y, sxn, sy)),
                 ];
                 for i in s0..s1 {
-                    start.push(j.len() as u32);
+                    let first = j.len();
+                    start.push(first as u32);
                     near(j, x[i], y[i], x, y, i + 1, s1, r2, simd);
                     for (ncx, ncy, sx, sy) in stencil.into_iter().flatten() {
                         let n = ncx * g.ncy + ncy;
                         let (t0, t1) = (cs[n] as usize, cs[n + 1] as usize);
                         near(j, x[i] - sx, y[i] - sy, x, y, t0, t1, r2, simd);
                     }
+                    // one or more whole groups of four: i itself fills the last one (a pair at
+                    // r² = 0, which every scan rejects), so that the AVX2 scan runs over the
+                    // strip's groups in one loop, i advancing at the end of its last group
+                    let fill = LANES - (j.len() - first + LANES - 1) % LANES - 1;
+                    let fill = if j.len() == first { LANES } else { fill };
+                    reserve_some(j, fill);
+                    j.extend(std::iter::repeat_n(i as u32, fill));
+                    let g = j.len() / LANES - 1;
+                    if last.len() <= g / 64 {
+                        last.resize(g / 64 + 1, 0);
+                    }
+                    last[g / 64] |= 1 << (g % 64);
                 }
             }
         }
@@ -698,36 +719,28 @@ impl<'a> PairCtx<'a> {
     unsafe fn strip_avx2<const T: bool>(&self, l: &StripList, out: &ForcePtrs) -> f64 {
         let mut virial = 0.0;
         let mut b = Batch::new();
-        for i in l.i0..l.i1 {
-            let (a, e) = (l.start[i - l.i0] as usize, l.start[i - l.i0 + 1] as usize);
-            if a < e {
-                // SAFETY: `j` holds PAD padding entries past e, all valid indices.
-                self.scan_avx2::<T>(&mut b, out, &mut virial, i, &l.j, a, e);
-            }
-        }
+        self.scan_avx2::<T>(&mut b, out, &mut virial, l);
         self.flush::<T, false>(&mut b, out, &mut virial);
         virial
     }
 
-    /// The neighbours `js[a..e]` of i four at a time: the same dx, dy (minimum image by
-    /// compare and select), r² and acceptance per lane as the scalar loop, the accepted lanes
-    /// pushed in list order (so the batch is exactly the scalar path's).
+    /// The strip's list four entries at a time, in one loop over its groups (each group holds
+    /// entries of one i; i moves on after its last group, `StripList::last`): the same dx, dy
+    /// (minimum image by compare and select), r² and acceptance per lane as the scalar loop,
+    /// the accepted lanes pushed in list order (so the batch is exactly the scalar path's). One
+    /// loop rather than one per i: the end of an i's entries, at a varying count, was a
+    /// mispredicted branch per particle (bench/RESULTS.md, 2026-12-22).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     #[inline]
-    #[allow(clippy::too_many_arguments)]
     unsafe fn scan_avx2<const T: bool>(
         &self,
         b: &mut Batch,
         out: &ForcePtrs,
         virial: &mut f64,
-        i: usize,
-        js: &[u32],
-        a: usize,
-        e: usize,
+        list: &StripList,
     ) {
         use std::arch::x86_64::*;
-        let (xi, yi) = (_mm256_set1_pd(self.x[i]), _mm256_set1_pd(self.y[i]));
         let (lx, hx) = (_mm256_set1_pd(self.lx), _mm256_set1_pd(0.5 * self.lx));
         let (nhx, ly) = (_mm256_set1_pd(-0.5 * self.lx), _mm256_set1_pd(self.ly));
         let (hy, nhy) = (
@@ -737,7 +750,6 @@ impl<'a> PairCtx<'a> {
         let r2max = _mm256_set1_pd(self.r2_max);
         let zero = _mm256_setzero_pd();
         let (px, py) = (self.x.as_ptr(), self.y.as_ptr());
-        let iv = _mm_set1_epi32(i as i32);
         // the scalar `image`: d − l where d > h, d + l where d < −h (exclusive), else d
         let img = |d: __m256d, l: __m256d, h: __m256d, nh: __m256d| {
             let hi = _mm256_cmp_pd::<_CMP_GT_OQ>(d, h);
@@ -745,10 +757,21 @@ impl<'a> PairCtx<'a> {
             let r = _mm256_blendv_pd(d, _mm256_add_pd(d, l), lo);
             _mm256_blendv_pd(r, _mm256_sub_pd(d, l), hi)
         };
-        let mut k = a;
-        while k < e {
-            // SAFETY: k < e and js holds PAD >= LANES entries past e, every one a valid index
-            // (below the arrays' length: the list is built from this state's slots).
+        let (js, last) = (&list.j[..], &list.last[..]);
+        let groups = (js.len() - PAD) / LANES;
+        assert!(last.len() * 64 >= groups && list.i1 <= self.x.len() && list.i1 <= self.y.len());
+        let mut i = list.i0;
+        for g in 0..groups {
+            debug_assert!(i < list.i1);
+            let k = LANES * g;
+            // SAFETY: i < i1 (every particle of the strip has at least one group and i moves
+            // on only after its last one); k + LANES <= the list's length; every entry is an
+            // index below the arrays' length (the list is built from this state's slots).
+            let (xi, yi) = (
+                _mm256_broadcast_sd(&*px.add(i)),
+                _mm256_broadcast_sd(&*py.add(i)),
+            );
+            let iv = _mm_set1_epi32(i as i32);
             let jv = _mm_loadu_si128(js.as_ptr().add(k) as *const __m128i);
             // the j side's positions by eight loads into the halves of two registers: the
             // values of two `vgatherdpd`, at a lower cost (bench/RESULTS.md, 2026-12-22)
@@ -770,13 +793,7 @@ impl<'a> PairCtx<'a> {
                 _mm256_cmp_pd::<_CMP_LT_OQ>(r2, r2max),
                 _mm256_cmp_pd::<_CMP_GT_OQ>(r2, zero),
             );
-            let left = e - k;
-            let tail = if left >= LANES {
-                0xF
-            } else {
-                (1u32 << left) - 1
-            };
-            let bits = (_mm256_movemask_pd(ok) as u32 & tail) as usize;
+            let bits = _mm256_movemask_pd(ok) as usize;
             // compress the accepted lanes to the front, in lane order, and append all four
             // (the batch has room: it is flushed while fewer than LANES slots are left)
             let perm64 = _mm256_loadu_si256(COMPRESS64[bits].as_ptr() as *const __m256i);
@@ -803,7 +820,8 @@ impl<'a> PairCtx<'a> {
             if b.p.n > BATCH - LANES {
                 self.flush::<T, false>(b, out, virial);
             }
-            k += LANES;
+            // SAFETY: g / 64 < last.len() (asserted above).
+            i += (*last.get_unchecked(g / 64) >> (g % 64)) as usize & 1;
         }
     }
 }
