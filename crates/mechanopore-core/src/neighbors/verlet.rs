@@ -76,10 +76,12 @@ pub(crate) struct PairSetup<'a> {
     pub simd: bool,
 }
 
-/// The list of one strip: particles `i0..i1`; the neighbours of i are
-/// `j[start[i − i0] .. start[i − i0 + 1]]`, padded with i itself to a multiple of four entries
-/// (a pair at r² = 0, which every scan rejects). `j` carries `PAD` padding entries (index 0)
-/// so that the AVX-512 scan may load whole registers past the end (those lanes are masked off).
+/// The list of one strip: particles `i0..i1`, each with its neighbours in `j` (in order),
+/// padded with i itself to one or more whole groups of four entries (a pair at r² = 0, which
+/// every scan rejects); `last` marks each particle's last group. Where the AVX-512 scan may
+/// run, the neighbours of i are also `j[start[i − i0] .. start[i − i0 + 1]]` (else `start` is
+/// empty). `j` carries `PAD` padding entries (index 0) so that the AVX-512 scan may load whole
+/// registers past the end (those lanes are masked off).
 #[derive(Debug, Clone, Default)]
 struct StripList {
     i0: usize,
@@ -288,10 +290,17 @@ impl VerletList {
             last,
         } = list;
         (*l0, *l1) = (i0, i1);
+        // the offsets of each particle's entries: only the AVX-512 scan walks them (the others
+        // walk the groups), so they are kept only where it may run (4 B per particle)
+        let offsets = simd && pairs::simd_path() == pairs::SimdPath::Avx512;
         start.clear();
         j.clear();
         last.clear();
-        start.reserve_exact(i1 - i0 + 1);
+        if offsets {
+            start.reserve_exact(i1 - i0 + 1);
+        } else {
+            start.shrink_to_fit();
+        }
         // about 7.5 neighbours per particle in the paper fluid (half the pairs within
         // r_grid + skin); grown by at most an eighth at a time (`reserve_some`)
         j.reserve_exact(8 * (i1 - i0) + PAD);
@@ -329,7 +338,9 @@ impl VerletList {
                 ];
                 for i in s0..s1 {
                     let first = j.len();
-                    start.push(first as u32);
+                    if offsets {
+                        start.push(first as u32);
+                    }
                     near(j, x[i], y[i], x, y, i + 1, s1, r2, simd);
                     for (ncx, ncy, sx, sy) in stencil.into_iter().flatten() {
                         let n = ncx * g.ncy + ncy;
@@ -339,8 +350,12 @@ impl VerletList {
                     // one or more whole groups of four: i itself fills the last one (a pair at
                     // r² = 0, which every scan rejects), so that the AVX2 scan runs over the
                     // strip's groups in one loop, i advancing at the end of its last group
-                    let fill = LANES - (j.len() - first + LANES - 1) % LANES - 1;
-                    let fill = if j.len() == first { LANES } else { fill };
+                    let listed = j.len() - first;
+                    let fill = if listed == 0 {
+                        LANES
+                    } else {
+                        (LANES - listed % LANES) % LANES
+                    };
                     reserve_some(j, fill);
                     j.extend(std::iter::repeat_n(i as u32, fill));
                     let g = j.len() / LANES - 1;
@@ -351,8 +366,10 @@ impl VerletList {
                 }
             }
         }
-        start.push(j.len() as u32);
-        debug_assert_eq!(start.len(), i1 - i0 + 1);
+        if offsets {
+            start.push(j.len() as u32);
+            debug_assert_eq!(start.len(), i1 - i0 + 1);
+        }
         reserve_some(j, PAD);
         j.extend([0; PAD]);
         // the buffers are kept for the next rebuild: no more than a quarter unused
@@ -682,7 +699,7 @@ impl<'a> PairCtx<'a> {
     /// All listed pairs of a strip, in list order; returns Σ r·F^C.
     fn strip<const T: bool>(&self, l: &StripList, out: &ForcePtrs) -> f64 {
         #[cfg(target_arch = "x86_64")]
-        if self.avx512 {
+        if self.avx512 && l.start.len() == l.i1 - l.i0 + 1 {
             // SAFETY: avx512 is set only when the CPU has AVX-512F.
             return unsafe { self.strip_avx512::<T>(l, out) };
         }
@@ -694,10 +711,10 @@ impl<'a> PairCtx<'a> {
         let mut virial = 0.0;
         let mut b = Batch::new();
         let (hx, hy) = (0.5 * self.lx, 0.5 * self.ly);
-        for i in l.i0..l.i1 {
-            let (a, e) = (l.start[i - l.i0] as usize, l.start[i - l.i0 + 1] as usize);
+        let mut i = l.i0;
+        for g in 0..(l.j.len() - PAD) / LANES {
             let (xi, yi) = (self.x[i], self.y[i]);
-            for &j in &l.j[a..e] {
+            for &j in &l.j[LANES * g..LANES * (g + 1)] {
                 let j = j as usize;
                 let dx = image(xi - self.x[j], self.lx, hx);
                 let dy = yi - self.y[j];
@@ -708,6 +725,7 @@ impl<'a> PairCtx<'a> {
                 };
                 self.push::<T>(&mut b, out, &mut virial, i, j, dx, dy);
             }
+            i += (l.last[g / 64] >> (g % 64)) as usize & 1;
         }
         self.flush::<T, false>(&mut b, out, &mut virial);
         virial
