@@ -9,107 +9,105 @@ const M1: i64 = 0xCD9E_8D57;
 const W0: u32 = 0x9E37_79B9;
 const W1: u32 = 0xBB67_AE85;
 
-/// 32×32 → 64 products of the eight u32 lanes of `c` with `m`, split into the high and low
-/// words, each back in its own lane.
-#[inline(always)]
-unsafe fn mulhilo8(c: __m256i, m: __m256i) -> (__m256i, __m256i) {
-    let pe = _mm256_mul_epu32(c, m); // lanes 0, 2, 4, 6 (64-bit products)
-    let po = _mm256_mul_epu32(_mm256_srli_epi64::<32>(c), m); // lanes 1, 3, 5, 7
-    let hi = _mm256_blend_epi32::<0b1010_1010>(_mm256_srli_epi64::<32>(pe), po);
-    let lo = _mm256_blend_epi32::<0b1010_1010>(pe, _mm256_slli_epi64::<32>(po));
-    (hi, lo)
+/// The round keys of the pair stream, round by round, and what the first round needs: it is
+/// the same in every lane except through the identifiers, since counter words 2 and 3 are the
+/// step's low and high words (`RoundOne`).
+struct Keys {
+    /// Rounds 2..=10: (k0, k1) of each, splat to every 32-bit lane.
+    rounds: [(__m256i, __m256i); 9],
+    /// hi(M1 · step_lo) ^ k0 of round 1, splat: round 1's new word 0 is this ^ id_hi.
+    one_w0: __m256i,
+    /// lo(M1 · step_lo), splat: round 1's new word 1.
+    one_w1: __m256i,
+    /// step_hi ^ k1 of round 1, splat: round 1's new word 2 is hi(M0 · id_lo) ^ this.
+    one_w2: __m256i,
 }
 
-/// The round keys of the pair stream as vectors, round by round (built once per batch).
+/// [`Keys`] of a batch: the key schedule of [`rng::philox4x32_10`] and round 1's shared words.
 #[inline(always)]
-unsafe fn round_keys(key: [u32; 2]) -> [(__m256i, __m256i); 10] {
-    let (mut k0, mut k1) = (key[0], key[1]);
-    core::array::from_fn(|round| {
-        if round > 0 {
-            k0 = k0.wrapping_add(W0);
-            k1 = k1.wrapping_add(W1);
-        }
-        (_mm256_set1_epi32(k0 as i32), _mm256_set1_epi32(k1 as i32))
-    })
-}
-
-/// Philox4x32-10 on `K` × eight counters (word k of lane l of chain q in `c[q][k]` lane l);
-/// returns output words 0 and 1 of each chain (the pair noise uses only those). The `K`
-/// independent chains are interleaved round by round, so that one chain's multiplies fill the
-/// latency of another's.
-#[inline(always)]
-unsafe fn philox8<const K: usize>(
-    c: [[__m256i; 4]; K],
-    keys: &[(__m256i, __m256i); 10],
-) -> [(__m256i, __m256i); K] {
-    let (m0, m1) = (_mm256_set1_epi64x(M0), _mm256_set1_epi64x(M1));
-    let mut c = c;
-    for &(k0, k1) in keys {
-        for q in 0..K {
-            let [c0, c1, c2, c3] = c[q];
-            let (hi0, lo0) = mulhilo8(c0, m0);
-            let (hi1, lo1) = mulhilo8(c2, m1);
-            let n0 = _mm256_xor_si256(_mm256_xor_si256(hi1, c1), k0);
-            let n2 = _mm256_xor_si256(_mm256_xor_si256(hi0, c3), k1);
-            c[q] = [n0, lo1, n2, lo0];
-        }
+unsafe fn keys(key: [u32; 2], step: u64) -> Keys {
+    let splat = |v: u32| _mm256_set1_epi32(v as i32);
+    let (s_lo, s_hi) = (step as u32, (step >> 32) as u32);
+    let p = u64::from(s_lo) * (M1 as u64);
+    let (k0, k1) = (key[0], key[1]);
+    Keys {
+        rounds: core::array::from_fn(|r| {
+            let r = r as u32 + 1;
+            (
+                splat(k0.wrapping_add(W0.wrapping_mul(r))),
+                splat(k1.wrapping_add(W1.wrapping_mul(r))),
+            )
+        }),
+        one_w0: splat((p >> 32) as u32 ^ k0),
+        one_w1: splat(p as u32),
+        one_w2: splat(s_hi ^ k1),
     }
-    c.map(|[c0, c1, _, _]| (c0, c1))
 }
 
-/// Philox output words 0 and 1 of lanes `l..l + 8 K` (`K` chains of eight).
-///
-/// # Safety
-/// AVX2; `l + 8 K <= BATCH`.
+/// Philox4x32-10 of eight pairs (counter words 0 and 1: the pairs' smaller and larger
+/// identifiers, lane l of `lo` and `hi`; words 2 and 3: the step, in `keys`); returns output
+/// words 0 and 1, lane l in lane l. The rounds of [`rng::philox4x32_10`], the same integer
+/// operations per lane, laid out so that the multiplies need no repacking: each word is kept as
+/// two registers of four 64-bit slots, the even lanes' values and the odd lanes' in the low
+/// halves (`vpmuludq` reads only those; a product's low half is the low word and its high half
+/// the high word, moved down by one shift instead of two shifts and two blends). Only the low
+/// halves carry the words; the high halves hold whatever the xors leave there. Round 1 takes its
+/// step words from `keys`, the last round computes only words 0 and 1, and each new word is
+/// hi ^ (c ^ k), so that only the multiply and one xor wait on the previous round. The even
+/// and the odd lanes are two independent chains; two groups of eight at once spilled registers
+/// and ran slower (bench/RESULTS.md, 2026-12-23).
 #[inline(always)]
-unsafe fn words<const K: usize>(
-    b: &PairBatch,
-    keys: &[(__m256i, __m256i); 10],
-    s_lo: __m256i,
-    s_hi: __m256i,
-    l: usize,
-) -> [(__m256i, __m256i); K] {
-    let ctr: [[__m256i; 4]; K] = core::array::from_fn(|q| {
-        let lo = _mm256_loadu_si256(b.id_lo.as_ptr().add(l + 8 * q) as *const __m256i);
-        let hi = _mm256_loadu_si256(b.id_hi.as_ptr().add(l + 8 * q) as *const __m256i);
-        [lo, hi, s_lo, s_hi]
-    });
-    philox8::<K>(ctr, keys)
+unsafe fn philox8(lo: __m256i, hi: __m256i, keys: &Keys) -> (__m256i, __m256i) {
+    let (m0, m1) = (_mm256_set1_epi64x(M0), _mm256_set1_epi64x(M1));
+    let odd = |v: __m256i| _mm256_srli_epi64::<32>(v);
+    let x = |a: __m256i, c: __m256i| _mm256_xor_si256(a, c);
+    // round 1, even and odd lanes: [c0, c1, c2, c3]
+    let one = |lo: __m256i, hi: __m256i| {
+        let p0 = _mm256_mul_epu32(lo, m0);
+        [x(hi, keys.one_w0), keys.one_w1, x(odd(p0), keys.one_w2), p0]
+    };
+    let (mut e, mut o) = (one(lo, hi), one(odd(lo), odd(hi)));
+    let round = |[c0, c1, c2, c3]: [__m256i; 4], k0: __m256i, k1: __m256i| {
+        let (p0, p1) = (_mm256_mul_epu32(c0, m0), _mm256_mul_epu32(c2, m1));
+        [x(odd(p1), x(c1, k0)), p1, x(odd(p0), x(c3, k1)), p0]
+    };
+    for &(k0, k1) in &keys.rounds[..8] {
+        (e, o) = (round(e, k0, k1), round(o, k0, k1));
+    }
+    // round 10: words 0 and 1 only
+    let k0 = keys.rounds[8].0;
+    let last = |[_, c1, c2, _]: [__m256i; 4]| {
+        let p1 = _mm256_mul_epu32(c2, m1);
+        (x(odd(p1), x(c1, k0)), p1)
+    };
+    let ((w0e, w1e), (w0o, w1o)) = (last(e), last(o));
+    // the even lanes' low halves, and the odd lanes' moved up: lane l in lane l
+    let pack =
+        |e: __m256i, o: __m256i| _mm256_blend_epi32::<0b1010_1010>(e, _mm256_slli_epi64::<32>(o));
+    (pack(w0e, w0o), pack(w1e, w1o))
 }
 
 /// Philox output words 0 and 1 of lanes `0..n` (and up to the next multiple of 8: garbage
-/// that is never read), in chains of eight, two chains at a time while more than eight lanes
-/// are left.
+/// that is never read), eight lanes at a time.
 ///
 /// # Safety
 /// AVX2; `n <= BATCH`.
 #[inline(always)]
 unsafe fn all_words(env: &PairEnv, b: &PairBatch, n: usize) -> ([u32; BATCH], [u32; BATCH]) {
     const _: () = assert!(BATCH % 8 == 0);
-    let keys = round_keys(rng::key(env.seed, Stream::Pair));
-    let s_lo = _mm256_set1_epi32(env.step as u32 as i32);
-    let s_hi = _mm256_set1_epi32((env.step >> 32) as u32 as i32);
+    let keys = keys(rng::key(env.seed, Stream::Pair), env.step);
     let (mut w0, mut w1) = ([0u32; BATCH], [0u32; BATCH]);
+    let ld = |a: &[u32; BATCH], l: usize| _mm256_loadu_si256(a.as_ptr().add(l) as *const __m256i);
     let st = |w: &mut [u32; BATCH], l: usize, v: __m256i| {
         _mm256_storeu_si256(w.as_mut_ptr().add(l) as *mut __m256i, v)
     };
-    // l stays a multiple of 8: two chains only while n − l > 8, so l + 16 <= BATCH (l <= n − 9
-    // rounds down to at most BATCH − 16); one chain at l < n, so l + 8 <= BATCH
+    // l stays a multiple of 8 below n <= BATCH, so l + 8 <= BATCH
     let mut l = 0;
     while l < n {
-        if n - l > 8 {
-            let [(a0, a1), (c0, c1)] = words::<2>(b, &keys, s_lo, s_hi, l);
-            st(&mut w0, l, a0);
-            st(&mut w1, l, a1);
-            st(&mut w0, l + 8, c0);
-            st(&mut w1, l + 8, c1);
-            l += 16;
-        } else {
-            let [(a0, a1)] = words::<1>(b, &keys, s_lo, s_hi, l);
-            st(&mut w0, l, a0);
-            st(&mut w1, l, a1);
-            l += 8;
-        }
+        let (a0, a1) = philox8(ld(&b.id_lo, l), ld(&b.id_hi, l), &keys);
+        st(&mut w0, l, a0);
+        st(&mut w1, l, a1);
+        l += 8;
     }
     (w0, w1)
 }
