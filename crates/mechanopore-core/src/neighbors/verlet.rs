@@ -446,12 +446,8 @@ unsafe fn near_avx2(
         let dy = _mm256_sub_pd(vyi, _mm256_loadu_pd(y.as_ptr().add(k)));
         let d2 = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
         let bits = _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(d2, vr2)) as usize;
-        let perm = _mm256_loadu_si256(COMPRESS32[bits].as_ptr() as *const __m256i);
-        let kv = _mm256_add_epi32(
-            _mm256_set1_epi32(k as i32),
-            _mm256_setr_epi32(0, 1, 2, 3, 0, 0, 0, 0),
-        );
-        let kc = _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(kv, perm));
+        let kv = _mm_add_epi32(_mm_set1_epi32(k as i32), _mm_setr_epi32(0, 1, 2, 3));
+        let kc = compress32(kv, bits);
         // SAFETY: the capacity holds len + LANES entries (reserved above, len grows by at most
         // LANES per group and by the accepted ones only).
         _mm_storeu_si128(p.add(len) as *mut __m128i, kc);
@@ -464,14 +460,18 @@ unsafe fn near_avx2(
 }
 
 /// For a 4-bit lane mask, the 32-bit lane indices that move the selected 64-bit lanes to the
-/// front in order (`COMPRESS64`) or the selected 32-bit lanes 0..4 (`COMPRESS32`).
+/// front in order (`vpermd`).
 #[cfg(target_arch = "x86_64")]
-const COMPRESS64: [[u32; 8]; 16] = compress_table(true);
+const COMPRESS64: [[u32; 8]; 16] = compress_table();
+
+/// For a 4-bit lane mask, the byte indices that move the selected 32-bit lanes of a 128-bit
+/// register to the front in order (`pshufb`: one in-lane instruction, where `vpermd` crosses
+/// the 256-bit register's halves, three micro-ops on Zen 1).
 #[cfg(target_arch = "x86_64")]
-const COMPRESS32: [[u32; 8]; 16] = compress_table(false);
+const COMPRESS8: [[u8; 16]; 16] = compress_bytes();
 
 #[cfg(target_arch = "x86_64")]
-const fn compress_table(wide: bool) -> [[u32; 8]; 16] {
+const fn compress_table() -> [[u32; 8]; 16] {
     let mut t = [[0u32; 8]; 16];
     let mut m = 0;
     while m < 16 {
@@ -479,11 +479,30 @@ const fn compress_table(wide: bool) -> [[u32; 8]; 16] {
         let mut lane = 0;
         while lane < 4 {
             if m & (1 << lane) != 0 {
-                if wide {
-                    t[m][2 * k] = 2 * lane as u32;
-                    t[m][2 * k + 1] = 2 * lane as u32 + 1;
-                } else {
-                    t[m][k] = lane as u32;
+                t[m][2 * k] = 2 * lane as u32;
+                t[m][2 * k + 1] = 2 * lane as u32 + 1;
+                k += 1;
+            }
+            lane += 1;
+        }
+        m += 1;
+    }
+    t
+}
+
+#[cfg(target_arch = "x86_64")]
+const fn compress_bytes() -> [[u8; 16]; 16] {
+    let mut t = [[0u8; 16]; 16];
+    let mut m = 0;
+    while m < 16 {
+        let mut k = 0;
+        let mut lane = 0;
+        while lane < 4 {
+            if m & (1 << lane) != 0 {
+                let mut b = 0;
+                while b < 4 {
+                    t[m][4 * k + b] = (4 * lane + b) as u8;
+                    b += 1;
                 }
                 k += 1;
             }
@@ -492,6 +511,18 @@ const fn compress_table(wide: bool) -> [[u32; 8]; 16] {
         m += 1;
     }
     t
+}
+
+/// The selected 32-bit lanes of `v` (mask bits 0..4) moved to the front, in order.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline]
+unsafe fn compress32(v: std::arch::x86_64::__m128i, bits: usize) -> std::arch::x86_64::__m128i {
+    use std::arch::x86_64::*;
+    _mm_shuffle_epi8(
+        v,
+        _mm_loadu_si128(COMPRESS8[bits & 15].as_ptr() as *const __m128i),
+    )
 }
 
 /// Read-only context of the pair loop.
@@ -767,6 +798,8 @@ impl<'a> PairCtx<'a> {
         );
         let r2max = _mm256_set1_pd(self.r2_max);
         let zero = _mm256_setzero_pd();
+        // r² goes to the batch for the double kernel only (the mixed one recomputes it in f32)
+        let double = self.precision == PairPrecision::Double;
         let (px, py) = (self.x.as_ptr(), self.y.as_ptr());
         // the scalar `image`: d − l where d > h, d + l where d < −h (exclusive), else d
         let img = |d: __m256d, l: __m256d, h: __m256d, nh: __m256d| {
@@ -815,7 +848,6 @@ impl<'a> PairCtx<'a> {
             // compress the accepted lanes to the front, in lane order, and append all four
             // (the batch has room: it is flushed while fewer than LANES slots are left)
             let perm64 = _mm256_loadu_si256(COMPRESS64[bits].as_ptr() as *const __m256i);
-            let perm32 = _mm256_loadu_si256(COMPRESS32[bits].as_ptr() as *const __m256i);
             let l = b.p.n;
             // SAFETY: l + LANES <= BATCH (flush below keeps it so); the stores stay in the arrays.
             let st = |dst: *mut f64, v: __m256d| {
@@ -827,11 +859,10 @@ impl<'a> PairCtx<'a> {
             };
             st(b.p.dx.as_mut_ptr().add(l), dx);
             st(b.p.dy.as_mut_ptr().add(l), dy);
-            st(b.p.r2.as_mut_ptr().add(l), r2);
-            let jc = _mm256_castsi256_si128(_mm256_permutevar8x32_epi32(
-                _mm256_castsi128_si256(jv),
-                perm32,
-            ));
+            if double {
+                st(b.p.r2.as_mut_ptr().add(l), r2);
+            }
+            let jc = compress32(jv, bits);
             _mm_storeu_si128(b.j.as_mut_ptr().add(l) as *mut __m128i, jc);
             _mm_storeu_si128(b.i.as_mut_ptr().add(l) as *mut __m128i, iv);
             b.p.n = l + bits.count_ones() as usize;

@@ -43,6 +43,8 @@ pub struct PairBatch {
     pub kp: [u32; BATCH],
     pub dx: [f64; BATCH],
     pub dy: [f64; BATCH],
+    /// dx² + dy² in f64: read by the double kernels only (the mixed kernel recomputes r² in
+    /// f32 from the rounded dx, dy), so the AVX2 scan fills it only in double precision.
     pub r2: [f64; BATCH],
     pub dvx: [f64; BATCH],
     pub dvy: [f64; BATCH],
