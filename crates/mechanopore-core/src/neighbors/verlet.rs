@@ -470,20 +470,31 @@ const COMPRESS64: [[u32; 8]; 16] = compress_table();
 #[cfg(target_arch = "x86_64")]
 const COMPRESS8: [[u8; 16]; 16] = compress_bytes();
 
+/// The lanes set in the 4-bit mask `m`, in order, and how many there are.
+#[cfg(target_arch = "x86_64")]
+const fn selected(m: usize) -> ([usize; 4], usize) {
+    let (mut lanes, mut k, mut lane) = ([0; 4], 0, 0);
+    while lane < 4 {
+        if m & (1 << lane) != 0 {
+            lanes[k] = lane;
+            k += 1;
+        }
+        lane += 1;
+    }
+    (lanes, k)
+}
+
 #[cfg(target_arch = "x86_64")]
 const fn compress_table() -> [[u32; 8]; 16] {
     let mut t = [[0u32; 8]; 16];
     let mut m = 0;
     while m < 16 {
+        let (lanes, n) = selected(m);
         let mut k = 0;
-        let mut lane = 0;
-        while lane < 4 {
-            if m & (1 << lane) != 0 {
-                t[m][2 * k] = 2 * lane as u32;
-                t[m][2 * k + 1] = 2 * lane as u32 + 1;
-                k += 1;
-            }
-            lane += 1;
+        while k < n {
+            t[m][2 * k] = 2 * lanes[k] as u32;
+            t[m][2 * k + 1] = 2 * lanes[k] as u32 + 1;
+            k += 1;
         }
         m += 1;
     }
@@ -495,18 +506,11 @@ const fn compress_bytes() -> [[u8; 16]; 16] {
     let mut t = [[0u8; 16]; 16];
     let mut m = 0;
     while m < 16 {
-        let mut k = 0;
-        let mut lane = 0;
-        while lane < 4 {
-            if m & (1 << lane) != 0 {
-                let mut b = 0;
-                while b < 4 {
-                    t[m][4 * k + b] = (4 * lane + b) as u8;
-                    b += 1;
-                }
-                k += 1;
-            }
-            lane += 1;
+        let (lanes, n) = selected(m);
+        let mut b = 0;
+        while b < 4 * n {
+            t[m][b] = (4 * lanes[b / 4] + b % 4) as u8;
+            b += 1;
         }
         m += 1;
     }
