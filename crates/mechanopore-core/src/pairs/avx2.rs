@@ -9,9 +9,9 @@ const M1: i64 = 0xCD9E_8D57;
 const W0: u32 = 0x9E37_79B9;
 const W1: u32 = 0xBB67_AE85;
 
-/// The round keys of the pair stream, round by round, and what the first round needs: it is
-/// the same in every lane except through the identifiers, since counter words 2 and 3 are the
-/// step's low and high words (`RoundOne`).
+/// The round keys of the pair stream, round by round, and the words round 1 shares: counter
+/// words 2 and 3 are the step's low and high words, the same in every lane, so round 1 differs
+/// between lanes only through the identifiers.
 struct Keys {
     /// Rounds 2..=10: (k0, k1) of each, splat to every 32-bit lane.
     rounds: [(__m256i, __m256i); 9],
