@@ -69,7 +69,7 @@ test: build lint
 	$(PY) -m pytest -q
 
 validate: build
-	$(PY) -m pytest -q -m validation
+	$(PY) -m pytest -q -s -m validation
 
 bench: build
 	$(VENV)/bin/mechanopore bench --threads 1,2 --steps 1000

@@ -49,6 +49,12 @@ def test_quiescent_capsule_shape_long(long_reference):
     """T-11 long, shape: 4 pi A / P^2 = 0.98 +- 0.01 and radial spread 0.18 +- 0.04
     (measured 0.975 and 0.155)."""
     q = long_reference
+    bond = q["l0_q"] / q["spring_rest"] - 1.0
+    area = q["area_q"] / q["A0"] - 1.0
+    print(
+        f"\n[T-11] isoperimetric={q['isoperimetric']:.4f} radial_std={q['radial_std']:.4f} "
+        f"bond={bond:+.4f} area={area:+.4f}"
+    )
     assert abs(q["isoperimetric"] - 0.98) < 0.01, f"4 pi A / P^2 = {q['isoperimetric']:.4f}"
     assert abs(q["radial_std"] - 0.18) < 0.04, f"radial std {q['radial_std']:.3f}"
 
@@ -77,6 +83,7 @@ def test_interior_fill_rest_area_long(membrane, long_reference, long_reference_i
     the impermeable ring keeps every interior particle (0 on the wrong side)."""
     q = long_reference if membrane == "permeable" else long_reference_impermeable
     area = q["area_q"] / q["A0"] - 1.0
+    print(f"\n[T-28] membrane={membrane} area={area:+.4f}")
     assert abs(area) < 0.01, f"{membrane}: area {area:+.4f}"
     assert abs(int(q["n_inserted"]) / (3.0 * float(q["ring_area_at_insertion"])) - 1.0) < 0.02
     if membrane == "impermeable":

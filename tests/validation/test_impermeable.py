@@ -62,7 +62,11 @@ def paper_w8(tmp_path_factory) -> tuple[dict, np.ndarray]:
 @pytest.mark.validation
 def test_impermeable_paper_w8_keeps_its_fluid(paper_w8):
     """T-25 long: the transit completes and no particle ends on the wrong side."""
-    s, _ = paper_w8
+    s, rel = paper_w8
+    print(
+        f"\n[T-25] wrong_side_max={s['wrong_side_max']} "
+        f"area_min={np.min(rel):+.4f} area_max={np.max(rel):+.4f}"
+    )
     assert s["status"] == "complete", s["warnings"]
     assert s["wrong_side_max"] == 0
 

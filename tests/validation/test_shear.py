@@ -21,6 +21,12 @@ def _check(rows, ratio_range: tuple[float, float], tol_angle: float) -> None:
     assert ds == sorted(ds), f"D must grow with the wall speed: {ds}"
     for r in rows:
         m = r.run
+        # the values beside the Stokes reference (shown with `pytest -s`, as `make validate` runs)
+        print(
+            f"\n[T-27] D={m.deformation:.4f} D_Stokes={r.stokes_deformation:.4f} "
+            f"ratio={r.ratio:.3f} angle={m.inclination_deg:.2f} "
+            f"Stokes_angle={r.stokes_inclination_deg:.2f} wrong_side={m.wrong_side}"
+        )
         assert m.wrong_side == 0, "the impermeable membrane let a particle through"
         assert r.fluid.shear_rate > 0 and r.fluid.shear_rate_err < 0.1 * r.fluid.shear_rate
         # the long axis leans between the flow (0°) and the extensional axis (45°)
