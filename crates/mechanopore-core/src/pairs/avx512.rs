@@ -101,7 +101,7 @@ unsafe fn noise<const K: usize>(
                 _mm512_storeu_pd(p2.add(8), uniform(_mm512_extracti64x4_epi64::<1>(w1)));
             }
             Noise::Gaussian => {
-                // Box–Muller needs the platform's ln and sin_cos: scalar, as in every path
+                // Box–Muller (`portable.rs`'s ln and sin_cos) stays scalar, as in every path
                 let mut a = [0u32; 16];
                 let mut c = [0u32; 16];
                 _mm512_storeu_si512(a.as_mut_ptr() as *mut _, w0);

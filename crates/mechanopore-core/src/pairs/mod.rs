@@ -8,8 +8,8 @@
 //! multiply–add, no approximate reciprocal or square root, no flush-to-zero), so the machine a
 //! run happens on never changes its trajectory. Only the evaluation of a batch's independent
 //! pairs is vectorised; the caller adds the results to the particles in lane (pair) order. The
-//! Gaussian noise's Box–Muller step uses the platform's `ln` and `sin_cos` and stays scalar on
-//! every path. The tests `simd_paths_equal_scalar` (here) and `tests/simd_paths.rs` (whole
+//! Gaussian noise's Box–Muller step uses `portable.rs`'s `ln` and `sin_cos` (the same bits on
+//! every platform) and stays scalar on every path. The tests `simd_paths_equal_scalar` (here) and `tests/simd_paths.rs` (whole
 //! trajectories) check this.
 //!
 //! Two precisions ([`PairEnv::precision`], the model's `pair_precision`): `Double`, the f64
