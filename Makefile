@@ -2,7 +2,7 @@
 #   make study     virtual environment + release build + the paper's study and its report
 #   make example   the default example: developed Poiseuille flow in the straight 300 x 40 channel
 #   make test      the same set-up, then rustfmt, clippy, ruff, cargo test and pytest
-#   make validate  the long physics validation runs (pytest -m validation)
+#   make validate  the long physics validation runs (pytest -m validation), values listed at the end
 #   make bench     engine vs LAMMPS benchmark (bench/RESULTS.md)
 #   make sweep     the example width sweep (examples/sweep_width.toml) and its report
 #                  (MAX_STRAIN=0.5 adds the best width under that viability limit)
@@ -12,6 +12,9 @@ PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.deps-stamp
+# pytest workers (pytest-xdist) of `make test` and `make validate`: one per CPU; tests/conftest.py
+# keeps the tests that share a module-scoped fixture on one worker
+TEST_WORKERS ?= auto
 # the one list of Python dependencies is pyproject.toml's (runtime + the dev and cluster extras);
 # constraints.txt pins every package to the versions that passed the tests (`make lock` refreshes it)
 REQS   := $(VENV)/requirements.txt
@@ -66,10 +69,10 @@ lint: setup
 
 test: build lint
 	cargo test -p mechanopore-core --release
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadgroup
 
 validate: build
-	$(PY) -m pytest -q -s -m validation
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadgroup -m validation
 
 bench: build
 	$(VENV)/bin/mechanopore bench --threads 1,2 --steps 1000

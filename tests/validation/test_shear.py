@@ -21,7 +21,7 @@ def _check(rows, ratio_range: tuple[float, float], tol_angle: float) -> None:
     assert ds == sorted(ds), f"D must grow with the wall speed: {ds}"
     for r in rows:
         m = r.run
-        # the values beside the Stokes reference (shown with `pytest -s`, as `make validate` runs)
+        # the values beside the Stokes reference (listed under "measured values", tests/conftest.py)
         print(
             f"\n[T-27] D={m.deformation:.4f} D_Stokes={r.stokes_deformation:.4f} "
             f"ratio={r.ratio:.3f} angle={m.inclination_deg:.2f} "
