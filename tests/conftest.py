@@ -1,12 +1,15 @@
 """Test-suite plumbing shared by every folder: parallel runs and the validation's values.
 
-**Parallel runs.** ``make test`` and ``make validate`` run pytest on two workers (pytest-xdist,
-``--dist loadgroup``). A module-scoped fixture is made once per worker that uses it, so the
-tests that share an instance of one (the same fixture of the same module, with the same
-parameter) are put in one group, and a group runs on one worker: each expensive fixture (the
-quick study, a long bulk or channel run) is still made once. Tests that share nothing are
-spread one by one. Session-scoped fixtures are cheap factories here and are made once per
-worker.
+**Parallel runs.** ``make test`` and ``make validate`` run pytest on one worker per CPU
+(pytest-xdist, ``-n auto --dist loadgroup``; ``TEST_WORKERS=0`` runs the tests in the pytest
+process itself). A module-scoped fixture is made once per worker that uses it, so the tests
+that share an instance of one (the same fixture of the same module, with the same parameter)
+are put in one group, and a group runs on one worker: each expensive fixture (the quick study,
+a long bulk or channel run) is still made once. Tests that share nothing are spread one by one.
+Session-scoped fixtures are cheap factories here and are made once per worker. The groups of
+the tests marked ``heavy`` (a paper-scale run as their fixture) are queued first, so that they
+start at once on different workers and the light tests fill the time around them; xdist's own
+reordering (the groups by their number of tests) is switched off.
 
 **Measured values.** The validation tests print each measured value on a line that starts with
 a bracketed tag, their check's (``[T-06]``, ``[T-15 short]``) or their own (``[lammps]``). Under
@@ -47,7 +50,8 @@ def _shared_instances(item: pytest.Item) -> list[str]:
 
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
     """Marks the tests that share a module-scoped fixture instance with one ``xdist_group``
-    (union of every test's instances, so chains of shared fixtures end in one group)."""
+    (union of every test's instances, so chains of shared fixtures end in one group), and
+    moves the groups of the tests marked ``heavy`` to the front."""
     parent: dict[str, str] = {}
 
     def root(k: str) -> str:
@@ -60,10 +64,23 @@ def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item
     for keys in uses.values():
         for k in keys[1:]:
             parent[root(k)] = root(keys[0])
+    group = {}
     for item in items:
         keys = uses[item.nodeid]
+        group[item.nodeid] = root(keys[0]) if keys else item.nodeid
         if keys:
-            item.add_marker(pytest.mark.xdist_group(root(keys[0])))
+            item.add_marker(pytest.mark.xdist_group(group[item.nodeid]))
+    # the groups of the heavy tests first, so that they start at once on different workers;
+    # then the collection order
+    heavy = {group[item.nodeid] for item in items if item.get_closest_marker("heavy")}
+    items.sort(key=lambda item: group[item.nodeid] not in heavy)
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """Keeps xdist's work queue in the order of the collection (its default sorts the groups by
+    their number of tests, which would queue the heavy groups behind the large light ones)."""
+    if hasattr(config.option, "loadscopereorder"):
+        config.option.loadscopereorder = False
 
 
 _measured: list[tuple[str, list[str]]] = []

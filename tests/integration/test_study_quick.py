@@ -50,6 +50,7 @@ def _runs(study: Path) -> list[dict]:
     return json.loads((study / "study.json").read_text())["runs"]
 
 
+@pytest.mark.heavy  # the quick study: about 4 min on one core
 def test_report_and_files_exist(quick_study):
     """report.html, figures, tables and the claims table are written."""
     rep = quick_study / "report"

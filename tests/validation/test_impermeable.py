@@ -60,6 +60,7 @@ def paper_w8(tmp_path_factory) -> tuple[dict, np.ndarray]:
 
 
 @pytest.mark.validation
+@pytest.mark.heavy
 def test_impermeable_paper_w8_keeps_its_fluid(paper_w8):
     """T-25 long: the transit completes and no particle ends on the wrong side."""
     s, rel = paper_w8

@@ -64,6 +64,7 @@ def paper_shear(tmp_path_factory):
 
 
 @pytest.mark.validation
+@pytest.mark.heavy
 def test_shear_paper_capsule(paper_shear):
     """The paper's capsule at four wall speeds, with the quick version's bounds and the angle
     within 3° of the Stokes solution."""
