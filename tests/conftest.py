@@ -8,8 +8,8 @@ are put in one group, and a group runs on one worker: each expensive fixture (th
 a long bulk or channel run) is still made once. Tests that share nothing are spread one by one.
 Session-scoped fixtures are cheap factories here and are made once per worker. The groups of
 the tests marked ``heavy`` (a paper-scale run as their fixture) are queued first, so that they
-start at once on different workers and the light tests fill the time around them; xdist's own
-reordering (the groups by their number of tests) is switched off.
+start at once on different workers, and the light tests run on whichever worker is free
+after them; xdist's own reordering (the groups by their number of tests) is switched off.
 
 **Measured values.** The validation tests print each measured value on a line that starts with
 a bracketed tag, their check's (``[T-06]``, ``[T-15 short]``) or their own (``[lammps]``). Under
