@@ -43,11 +43,10 @@
 //! listed j at a time and computes the same dx, dy, r² with the same IEEE operations as the
 //! scalar loop, and pushes the accepted lanes in list order, so both paths make the same
 //! batches and trajectories do not depend on the CPU. On the AVX-512 path (`SimdPath::Avx512`)
-//! with a single particle kind, the scan takes eight listed j at a time and also fills the
-//! batch's identifiers, velocity differences and mean spins for the accepted lanes (gathers,
-//! the flush's operations lane by lane); its batches hold the same pairs in
-//! the same order, flushed at other places, which changes no sum (each force slot still
-//! receives its terms in list order, and a pair's result does not depend on its lane).
+//! the scan takes two groups (eight entries) at a time, each half with its own i, and
+//! compresses the accepted lanes in a register; its batches hold the same pairs in the same
+//! order, flushed at other places, which changes no sum (each force slot still receives its
+//! terms in list order, and a pair's result does not depend on its lane).
 
 use super::cells::{CellList, Grid};
 use super::work::{ForcePtrs, Work, LANES};
@@ -78,21 +77,20 @@ pub(crate) struct PairSetup<'a> {
 
 /// The list of one strip: particles `i0..i1`, each with its neighbours in `j` (in order),
 /// padded with i itself to one or more whole groups of four entries (a pair at r² = 0, which
-/// every scan rejects); `last` marks each particle's last group. Where the AVX-512 scan may
-/// run, the neighbours of i are also `j[start[i − i0] .. start[i − i0 + 1]]` (else `start` is
-/// empty). `j` carries `PAD` padding entries (index 0) so that the AVX-512 scan may load whole
-/// registers past the end (those lanes are masked off).
+/// every scan rejects); `last` marks each particle's last group. `j` carries `PAD` padding
+/// entries (index 0) so that the AVX-512 scan, two groups at a time, may load a whole register
+/// past the last group (those lanes are masked off).
 #[derive(Debug, Clone, Default)]
 struct StripList {
     i0: usize,
     i1: usize,
-    start: Vec<u32>,
     j: Vec<u32>,
     /// Bit g (of word g / 64) set where group g of four entries is the last of its i.
     last: Vec<u64>,
 }
 
-/// Padding entries after a strip's neighbours: one register of the AVX-512 scan (8 indices).
+/// Padding entries after a strip's neighbours: one register of the AVX-512 scan (8 indices),
+/// of which it reads the first four past an odd count of groups.
 const PAD: usize = 8;
 
 /// The neighbour list, its cells and its rebuild rule.
@@ -126,7 +124,7 @@ impl VerletList {
         let lists = self
             .strips
             .iter()
-            .map(|s| 4 * (s.start.capacity() + s.j.capacity()) + 8 * s.last.capacity())
+            .map(|s| 4 * s.j.capacity() + 8 * s.last.capacity())
             .sum();
         (lists, self.cells.heap_bytes())
     }
@@ -285,22 +283,12 @@ impl VerletList {
         let StripList {
             i0: l0,
             i1: l1,
-            start,
             j,
             last,
         } = list;
         (*l0, *l1) = (i0, i1);
-        // the offsets of each particle's entries: only the AVX-512 scan walks them (the others
-        // walk the groups), so they are kept only where it may run (4 B per particle)
-        let offsets = simd && pairs::simd_path() == pairs::SimdPath::Avx512;
-        start.clear();
         j.clear();
         last.clear();
-        if offsets {
-            start.reserve_exact(i1 - i0 + 1);
-        } else {
-            start.shrink_to_fit();
-        }
         // about 7.5 neighbours per particle in the paper fluid (half the pairs within
         // r_grid + skin); grown by at most an eighth at a time (`reserve_some`)
         j.reserve_exact(8 * (i1 - i0) + PAD);
@@ -338,9 +326,6 @@ impl VerletList {
                 ];
                 for i in s0..s1 {
                     let first = j.len();
-                    if offsets {
-                        start.push(first as u32);
-                    }
                     near(j, x[i], y[i], x, y, i + 1, s1, r2, simd);
                     for (ncx, ncy, sx, sy) in stencil.into_iter().flatten() {
                         let n = ncx * g.ncy + ncy;
@@ -365,10 +350,6 @@ impl VerletList {
                     last[g / 64] |= 1 << (g % 64);
                 }
             }
-        }
-        if offsets {
-            start.push(j.len() as u32);
-            debug_assert_eq!(start.len(), i1 - i0 + 1);
         }
         reserve_some(j, PAD);
         j.extend([0; PAD]);
@@ -547,9 +528,7 @@ struct PairCtx<'a> {
     noise: Noise,
     precision: PairPrecision,
     simd: bool,
-    /// Whether the AVX-512 scan runs (it also prepares the batch's velocities and identifiers):
-    /// on the AVX-512 path with one particle kind. With several kinds the AVX2 scan runs (the
-    /// kind-pair lookup left to the flush made the AVX-512 scan slower than it, bench/RESULTS.md).
+    /// Whether the AVX-512 scan runs (on the AVX-512 path; `simd` is then also set).
     avx512: bool,
 }
 
@@ -607,7 +586,7 @@ impl VerletList {
             noise: s.noise,
             precision: s.precision,
             simd: s.simd && pairs::have_avx2(),
-            avx512: s.simd && s.nk == 1 && pairs::simd_path() == pairs::SimdPath::Avx512,
+            avx512: s.simd && pairs::simd_path() == pairs::SimdPath::Avx512,
         };
         let transverse = s.transverse;
         let strips = &self.strips;
@@ -624,34 +603,22 @@ impl VerletList {
 
 impl<'a> PairCtx<'a> {
     /// Evaluates the batched pairs (noise and kernel in `pairs`, SIMD where allowed), then the
-    /// scatter in lane order. Without `P` it first fills the batch's identifiers, kind pairs,
-    /// velocity differences and mean spins from `i`, `j`; with `P` (the AVX-512 scan filled all
-    /// but the kind pairs, with the same operations) only the kind pairs.
+    /// scatter in lane order. It first fills the batch's identifiers, kind pairs, velocity
+    /// differences and mean spins from `i`, `j` (`prepare_avx2` where the CPU has AVX2).
     #[inline(always)]
-    fn flush<const T: bool, const P: bool>(
-        &self,
-        b: &mut Batch,
-        out: &ForcePtrs,
-        virial: &mut f64,
-    ) {
+    fn flush<const T: bool>(&self, b: &mut Batch, out: &ForcePtrs, virial: &mut f64) {
         let w = self.w;
         let n = b.p.n.min(BATCH);
         let (id, kind, vx, vy, spin) = (self.id, self.kind, &w.vx[..], &w.vy[..], &w.spin[..]);
         let len = id.len();
         assert!(kind.len() == len && vx.len() == len && vy.len() == len && spin.len() == len);
-        if P && self.nk > 1 {
-            for l in 0..n {
-                let (i, j) = (b.i[l] as usize, b.j[l] as usize);
-                b.p.kp[l] = (kind[i] as usize * self.nk + kind[j] as usize) as u32;
-            }
-        }
         let mut from = 0;
         #[cfg(target_arch = "x86_64")]
-        if !P && self.simd {
+        if self.simd {
             // SAFETY: simd is set only when the CPU has AVX2.
             from = unsafe { self.prepare_avx2(b, n) };
         }
-        for l in if P { 0..0 } else { from..n } {
+        for l in from..n {
             let (i, j) = (b.i[l] as usize, b.j[l] as usize);
             debug_assert!(i < len && j < len);
             // SAFETY: the list holds indices below the particle count only (it is built from the
@@ -727,14 +694,14 @@ impl<'a> PairCtx<'a> {
         b.p.r2[l] = r2;
         b.p.n += (r2 < self.r2_max && r2 > 0.0) as usize;
         if b.p.n == BATCH {
-            self.flush::<T, false>(b, out, virial);
+            self.flush::<T>(b, out, virial);
         }
     }
 
     /// All listed pairs of a strip, in list order; returns Σ r·F^C.
     fn strip<const T: bool>(&self, l: &StripList, out: &ForcePtrs) -> f64 {
         #[cfg(target_arch = "x86_64")]
-        if self.avx512 && l.start.len() == l.i1 - l.i0 + 1 {
+        if self.avx512 {
             // SAFETY: avx512 is set only when the CPU has AVX-512F.
             return unsafe { self.strip_avx512::<T>(l, out) };
         }
@@ -762,7 +729,7 @@ impl<'a> PairCtx<'a> {
             }
             i += (l.last[g / 64] >> (g % 64)) as usize & 1;
         }
-        self.flush::<T, false>(&mut b, out, &mut virial);
+        self.flush::<T>(&mut b, out, &mut virial);
         virial
     }
 
@@ -773,7 +740,7 @@ impl<'a> PairCtx<'a> {
         let mut virial = 0.0;
         let mut b = Batch::new();
         self.scan_avx2::<T>(&mut b, out, &mut virial, l);
-        self.flush::<T, false>(&mut b, out, &mut virial);
+        self.flush::<T>(&mut b, out, &mut virial);
         virial
     }
 
@@ -871,7 +838,7 @@ impl<'a> PairCtx<'a> {
             _mm_storeu_si128(b.i.as_mut_ptr().add(l) as *mut __m128i, iv);
             b.p.n = l + bits.count_ones() as usize;
             if b.p.n > BATCH - LANES {
-                self.flush::<T, false>(b, out, virial);
+                self.flush::<T>(b, out, virial);
             }
             // SAFETY: g / 64 < last.len() (asserted above).
             i += (*last.get_unchecked(g / 64) >> (g % 64)) as usize & 1;
@@ -951,73 +918,48 @@ impl PairCtx<'_> {
         l
     }
 
-    /// `strip` with the AVX-512 scan (`scan_avx512`), which also prepares the batch.
+    /// `strip` with the AVX-512 scan, the whole loop compiled for AVX-512F (the scan inlined).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
     unsafe fn strip_avx512<const T: bool>(&self, l: &StripList, out: &ForcePtrs) -> f64 {
         let mut virial = 0.0;
         let mut b = Batch::new();
-        let len = self.x.len();
-        assert!(self.y.len() == len && self.id.len() == len);
-        assert!(self.w.vx.len() == len && self.w.vy.len() == len && self.w.spin.len() == len);
-        for i in l.i0..l.i1 {
-            let (a, e) = (l.start[i - l.i0] as usize, l.start[i - l.i0 + 1] as usize);
-            if a < e {
-                // SAFETY: `j` holds PAD padding entries past e, all valid indices.
-                self.scan_avx512::<T>(&mut b, out, &mut virial, i, &l.j, a, e);
-            }
-        }
-        self.flush::<T, true>(&mut b, out, &mut virial);
+        self.scan_avx512::<T>(&mut b, out, &mut virial, l);
+        self.flush::<T>(&mut b, out, &mut virial);
         virial
     }
 
-    /// The neighbours `js[a..e]` of i eight at a time: dx, dy (minimum image by compare and
-    /// masked add or subtract, the scalar `image`), r² and the acceptance per lane as the scalar
-    /// loop; for the accepted lanes also the identifiers (min, max), ṽ_i − ṽ_j and
-    /// ½ (ω̃_i + ω̃_j), the scalar flush's operations. The accepted lanes are compressed to the
-    /// batch in list order, so the batch holds exactly the scalar path's pairs and values (its
-    /// flushes fall elsewhere, which changes no sum: every slot still receives its terms in
-    /// list order).
+    /// `scan_avx2` two groups at a time: eight entries in one 512-bit register, the low four
+    /// lanes of group g (particle i), the high four of group g + 1 (i, or the next particle
+    /// where g was i's last group). The j side's positions come by loads into register halves
+    /// as in `scan_avx2`: gathers made this scan 1.5 times slower on a Zen 5 machine
+    /// (bench/RESULTS.md, 2026-12-24). The same dx, dy, r² and acceptance per lane as the
+    /// scalar loop; the accepted lanes are compressed in lane order, so the batch holds exactly
+    /// the scalar path's pairs in list order (its flushes fall elsewhere, which changes no
+    /// sum: every force slot still receives its terms in list order).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
     #[inline]
-    #[allow(clippy::too_many_arguments)]
     unsafe fn scan_avx512<const T: bool>(
         &self,
         b: &mut Batch,
         out: &ForcePtrs,
         virial: &mut f64,
-        i: usize,
-        js: &[u32],
-        a: usize,
-        e: usize,
+        list: &StripList,
     ) {
         use std::arch::x86_64::*;
-        const L: usize = 8;
-        let w = self.w;
-        let (xi, yi) = (_mm512_set1_pd(self.x[i]), _mm512_set1_pd(self.y[i]));
-        let (vxi, vyi, wi) = (
-            _mm512_set1_pd(w.vx[i]),
-            _mm512_set1_pd(w.vy[i]),
-            _mm512_set1_pd(w.spin[i]),
-        );
-        let idi = _mm512_set1_epi32(self.id[i] as i32);
-        let (lx, hx, nhx) = (
-            _mm512_set1_pd(self.lx),
-            _mm512_set1_pd(0.5 * self.lx),
-            _mm512_set1_pd(-0.5 * self.lx),
-        );
-        let (ly, hy, nhy) = (
-            _mm512_set1_pd(self.ly),
+        const L: usize = 2 * LANES;
+        let (lx, hx) = (_mm512_set1_pd(self.lx), _mm512_set1_pd(0.5 * self.lx));
+        let (nhx, ly) = (_mm512_set1_pd(-0.5 * self.lx), _mm512_set1_pd(self.ly));
+        let (hy, nhy) = (
             _mm512_set1_pd(0.5 * self.ly),
             _mm512_set1_pd(-0.5 * self.ly),
         );
         let r2max = _mm512_set1_pd(self.r2_max);
-        let (zero, half) = (_mm512_setzero_pd(), _mm512_set1_pd(0.5));
+        let zero = _mm512_setzero_pd();
+        // r² goes to the batch for the double kernel only (the mixed one recomputes it in f32)
+        let double = self.precision == PairPrecision::Double;
         let (px, py) = (self.x.as_ptr(), self.y.as_ptr());
-        let (pvx, pvy, pw) = (w.vx.as_ptr(), w.vy.as_ptr(), w.spin.as_ptr());
-        let pid = self.id.as_ptr() as *const i32;
-        let iv = _mm256_set1_epi32(i as i32);
         // the scalar `image`: d − l where d > h, d + l where d < −h (exclusive), else d
         let img = |d: __m512d, l: __m512d, h: __m512d, nh: __m512d| {
             let hi = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(d, h);
@@ -1025,13 +967,42 @@ impl PairCtx<'_> {
             let r = _mm512_mask_add_pd(d, lo, d, l);
             _mm512_mask_sub_pd(r, hi, d, l)
         };
-        let mut k = a;
-        while k < e {
-            // SAFETY: k < e and js holds PAD = L entries past e, every one a valid index < len
-            // (asserted in `strip_avx512`); the gathers of masked-off lanes read nothing.
+        let (js, last) = (&list.j[..], &list.last[..]);
+        let groups = (js.len() - PAD) / LANES;
+        assert!(last.len() * 64 >= groups && list.i1 <= self.x.len() && list.i1 <= self.y.len());
+        const { assert!(PAD >= LANES) };
+        let mut i = list.i0;
+        let mut g = 0;
+        while g < groups {
+            debug_assert!(i < list.i1);
+            let k = LANES * g;
+            // SAFETY: g is even, so groups g and g + 1 share a word of `last`, g / 64 <
+            // last.len() (asserted above).
+            let ends = (*last.get_unchecked(g / 64) >> (g % 64)) as usize & 3;
+            // the second group exists unless g is the strip's last; if not, its lanes (PAD
+            // entries of index 0 past the groups, PAD >= LANES) are masked off and its i is
+            // i (i + 1 may lie past the arrays)
+            let both = g + 1 < groups;
+            let i2 = if both { i + (ends & 1) } else { i };
+            // SAFETY: i, i2 < i1 (every particle of the strip has at least one group and i
+            // moves on only after its last one); k + L <= the list's length (PAD >= LANES);
+            // every entry is an index below the arrays' length (the list is built from this
+            // state's slots).
+            let pair = |p: *const f64| {
+                _mm512_insertf64x4::<1>(_mm512_set1_pd(*p.add(i)), _mm256_set1_pd(*p.add(i2)))
+            };
+            let (xi, yi) = (pair(px), pair(py));
+            let iv = _mm256_set_m128i(_mm_set1_epi32(i2 as i32), _mm_set1_epi32(i as i32));
             let jv = _mm256_loadu_si256(js.as_ptr().add(k) as *const __m256i);
-            let xj = _mm512_i32gather_pd::<8>(jv, px);
-            let yj = _mm512_i32gather_pd::<8>(jv, py);
+            let j = |q: usize| *js.get_unchecked(k + q) as usize;
+            let two =
+                |p: *const f64, a: usize, b: usize| _mm_loadh_pd(_mm_load_sd(p.add(a)), p.add(b));
+            let eight = |p: *const f64| {
+                let lo = _mm256_set_m128d(two(p, j(2), j(3)), two(p, j(0), j(1)));
+                let hi = _mm256_set_m128d(two(p, j(6), j(7)), two(p, j(4), j(5)));
+                _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(lo), hi)
+            };
+            let (xj, yj) = (eight(px), eight(py));
             let dx = img(_mm512_sub_pd(xi, xj), lx, hx, nhx);
             let dy = _mm512_sub_pd(yi, yj);
             let dy = if self.periodic_y {
@@ -1040,46 +1011,34 @@ impl PairCtx<'_> {
                 dy
             };
             let r2 = _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy));
-            let left = e - k;
-            let tail: __mmask8 = if left >= L { 0xFF } else { (1u8 << left) - 1 };
+            let tail: __mmask8 = if both { 0xFF } else { 0x0F };
             let ok = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(r2, r2max)
                 & _mm512_cmp_pd_mask::<_CMP_GT_OQ>(r2, zero)
                 & tail;
-            if ok != 0 {
-                let vxj = _mm512_mask_i32gather_pd::<8>(zero, ok, jv, pvx);
-                let vyj = _mm512_mask_i32gather_pd::<8>(zero, ok, jv, pvy);
-                let wj = _mm512_mask_i32gather_pd::<8>(zero, ok, jv, pw);
-                let jw = _mm512_zextsi256_si512(jv);
-                let idj = _mm512_mask_i32gather_epi32::<4>(idi, ok as __mmask16, jw, pid);
-                let dvx = _mm512_sub_pd(vxi, vxj);
-                let dvy = _mm512_sub_pd(vyi, vyj);
-                let wbar = _mm512_mul_pd(half, _mm512_add_pd(wi, wj));
-                let l = b.p.n;
-                // SAFETY: l + L <= BATCH (the flush below keeps it so); the stores stay in the
-                // arrays.
-                let st = |dst: *mut f64, v: __m512d| {
-                    _mm512_storeu_pd(dst, _mm512_maskz_compress_pd(ok, v));
-                };
-                let st32 = |dst: *mut u32, v: __m512i| {
-                    let c = _mm512_maskz_compress_epi32(ok as __mmask16, v);
-                    _mm256_storeu_si256(dst as *mut __m256i, _mm512_castsi512_si256(c));
-                };
-                st(b.p.dx.as_mut_ptr().add(l), dx);
-                st(b.p.dy.as_mut_ptr().add(l), dy);
+            let l = b.p.n;
+            // SAFETY: l + L <= BATCH (the flush below keeps it so); the stores stay in the
+            // arrays. The compresses are register to register (a compress to memory is slow
+            // on AMD's cores) and each store writes all eight lanes, the accepted ones first.
+            let st = |dst: *mut f64, v: __m512d| {
+                _mm512_storeu_pd(dst, _mm512_maskz_compress_pd(ok, v));
+            };
+            let st32 = |dst: *mut u32, v: __m256i| {
+                let c = _mm512_maskz_compress_epi32(ok as __mmask16, _mm512_zextsi256_si512(v));
+                _mm256_storeu_si256(dst as *mut __m256i, _mm512_castsi512_si256(c));
+            };
+            st(b.p.dx.as_mut_ptr().add(l), dx);
+            st(b.p.dy.as_mut_ptr().add(l), dy);
+            if double {
                 st(b.p.r2.as_mut_ptr().add(l), r2);
-                st(b.p.dvx.as_mut_ptr().add(l), dvx);
-                st(b.p.dvy.as_mut_ptr().add(l), dvy);
-                st(b.p.wbar.as_mut_ptr().add(l), wbar);
-                st32(b.p.id_lo.as_mut_ptr().add(l), _mm512_min_epu32(idi, idj));
-                st32(b.p.id_hi.as_mut_ptr().add(l), _mm512_max_epu32(idi, idj));
-                st32(b.j.as_mut_ptr().add(l), jw);
-                _mm256_storeu_si256(b.i.as_mut_ptr().add(l) as *mut __m256i, iv);
-                b.p.n = l + ok.count_ones() as usize;
-                if b.p.n > BATCH - L {
-                    self.flush::<T, true>(b, out, virial);
-                }
             }
-            k += L;
+            st32(b.j.as_mut_ptr().add(l), jv);
+            st32(b.i.as_mut_ptr().add(l), iv);
+            b.p.n = l + ok.count_ones() as usize;
+            if b.p.n > BATCH - L {
+                self.flush::<T>(b, out, virial);
+            }
+            i = i2 + (ends >> 1);
+            g += 2;
         }
     }
 }
