@@ -932,7 +932,7 @@ impl PairCtx<'_> {
     /// `scan_avx2` two groups at a time: eight entries in one 512-bit register, the low four
     /// lanes of group g (particle i), the high four of group g + 1 (i, or the next particle
     /// where g was i's last group). The j side's positions come by loads into register halves
-    /// as in `scan_avx2`: gathers made this scan 1.5 times slower on a Zen 5 machine
+    /// as in `scan_avx2`: with gathers, a whole step took 1.5 times as long on a Zen 5 machine
     /// (bench/RESULTS.md, 2026-12-24). The same dx, dy, r² and acceptance per lane as the
     /// scalar loop; the accepted lanes are compressed in lane order, so the batch holds exactly
     /// the scalar path's pairs in list order (its flushes fall elsewhere, which changes no
