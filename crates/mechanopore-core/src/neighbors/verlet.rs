@@ -78,8 +78,10 @@ pub(crate) struct PairSetup<'a> {
 /// The list of one strip: particles `i0..i1`, each with its neighbours in `j` (in order),
 /// padded with i itself to one or more whole groups of four entries (a pair at r² = 0, which
 /// every scan rejects); `last` marks each particle's last group. `j` carries `PAD` padding
-/// entries (index 0) so that the AVX-512 scan, two groups at a time, may load a whole register
-/// past the last group (those lanes are masked off).
+/// entries so that the AVX-512 scan, two groups at a time, may load a whole register past the
+/// last group: they are the strip's last particle, the i of its last group, so those lanes are
+/// self-pairs at r² = 0 that the scan would reject even if its mask did not (0 for an empty
+/// strip, whose entries are never read).
 #[derive(Debug, Clone, Default)]
 struct StripList {
     i0: usize,
@@ -352,7 +354,7 @@ impl VerletList {
             }
         }
         reserve_some(j, PAD);
-        j.extend([0; PAD]);
+        j.extend([i1.saturating_sub(1) as u32; PAD]);
         // the buffers are kept for the next rebuild: no more than a quarter unused
         if j.capacity() > j.len() + j.len() / 4 {
             j.shrink_to(j.len() + j.len() / 8);
@@ -980,8 +982,8 @@ impl PairCtx<'_> {
             // last.len() (asserted above).
             let ends = (*last.get_unchecked(g / 64) >> (g % 64)) as usize & 3;
             // the second group exists unless g is the strip's last; if not, its lanes (PAD
-            // entries of index 0 past the groups, PAD >= LANES) are masked off and its i is
-            // i (i + 1 may lie past the arrays)
+            // entries past the groups, PAD >= LANES: the last particle, which is i) are
+            // masked off and its i is i (i + 1 may lie past the arrays)
             let both = g + 1 < groups;
             let i2 = if both { i + (ends & 1) } else { i };
             // SAFETY: i, i2 < i1 (every particle of the strip has at least one group and i
@@ -1040,5 +1042,55 @@ impl PairCtx<'_> {
             i = i2 + (ends >> 1);
             g += 2;
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every strip's list: whole groups of four, each particle's last group marked, and the
+    /// `PAD` tail entries the strip's last particle, so that the lanes the AVX-512 scan reads
+    /// past an odd count of groups are self-pairs (r² = 0, rejected even unmasked).
+    #[test]
+    fn the_padding_is_the_last_particle() {
+        let model = Model::paper_fluid(24.0, 12.0, true, Vec::new());
+        let mut rnd = crate::testing::uniform(3);
+        let mut st = State::default();
+        for k in 0..864 {
+            st.x.push(24.0 * rnd());
+            st.y.push(12.0 * rnd());
+            for v in [&mut st.vx, &mut st.vy, &mut st.spin] {
+                v.push(0.0);
+            }
+            for v in [&mut st.fx, &mut st.fy, &mut st.torque] {
+                v.push(0.0);
+            }
+            st.id.push(k);
+            st.kind.push(0);
+        }
+        let pool = Pool::new(1).unwrap();
+        let mut list = VerletList::new(&model, st.len());
+        list.rebuild(&pool, 1, &mut st, false, true, &mut Vec::new());
+        let (mut odd, mut strips) = (0, 0);
+        for s in list.strips.iter().filter(|s| s.i1 > s.i0) {
+            strips += 1;
+            let body = s.j.len() - PAD;
+            assert_eq!(body % LANES, 0);
+            let groups = body / LANES;
+            odd += groups % 2;
+            let marked: u32 = s.last.iter().map(|w| w.count_ones()).sum();
+            assert_eq!(marked as usize, s.i1 - s.i0, "one last group per particle");
+            assert!(s.last[(groups - 1) / 64] >> ((groups - 1) % 64) & 1 == 1);
+            assert!(
+                s.j[body..].iter().all(|&j| j as usize == s.i1 - 1),
+                "padding of strip {}..{}: {:?}",
+                s.i0,
+                s.i1,
+                &s.j[body..]
+            );
+        }
+        assert!(strips > 1, "several strips");
+        eprintln!("{strips} strips, {odd} with an odd count of groups");
     }
 }
