@@ -429,7 +429,7 @@ impl Engine {
         }
         let lambda_dt = self.model.lambda * dt;
         self.compute_forces(lambda_dt, flags_valid);
-        Kick::of(&self.model).apply(&self.pool, &mut self.st, &self.work);
+        Kick::of(&self.model).apply(&self.pool, &mut self.st, &mut self.work);
         if let Some(f) = self.fields.as_mut() {
             if self.step.is_multiple_of(f.every) {
                 f.accumulate(&self.st, domain.lx, domain.ly);

@@ -1,5 +1,7 @@
 //! The second half-kick, v ← v + ½ Δt (F + F')/m and ω ← ω + ½ Δt (τ + τ')/I (physics.md §3),
 //! and the store of the new forces (the working arrays are in the state's order: no scatter).
+//! The new forces are stored by swapping the state's force arrays with the workspace's, not by
+//! copying: the workspace's arrays are dead until the next predictor, which zero-fills them.
 
 use super::StatePtrs;
 use crate::model::Model;
@@ -26,7 +28,7 @@ impl Kick {
     }
 
     /// Second half-kick with the new forces `w` (the state's order), and stores them in `st`.
-    pub(crate) fn apply(&self, pool: &Pool, st: &mut State, w: &Work) {
+    pub(crate) fn apply(&self, pool: &Pool, st: &mut State, w: &mut Work) {
         let n = st.len();
         let Kick {
             half_dt,
@@ -53,17 +55,15 @@ impl Kick {
                 vx[k] += half_dt * (fx[k] + wfx[k]) * inv_m;
                 vy[k] += half_dt * (fy[k] + wfy[k]) * inv_m;
             }
-            fx.copy_from_slice(wfx);
-            fy.copy_from_slice(wfy);
             if spin_on {
                 for k in 0..spin.len() {
                     spin[k] += half_dt * (tq[k] + wtq[k]) * inv_i;
                 }
-                tq.copy_from_slice(wtq);
             } else {
                 tq.fill(0.0);
             }
         });
+        swap_forces(st, w, spin_on);
     }
 }
 
@@ -75,5 +75,17 @@ pub(crate) fn store_forces(st: &mut State, w: &Work, spin_on: bool) {
         st.torque.copy_from_slice(&w.tq);
     } else {
         st.torque.fill(0.0);
+    }
+}
+
+/// `store_forces` by swapping the arrays (the workspace then holds the old forces, which
+/// nothing reads: the next predictor zero-fills them). Without spins the state's torques stay
+/// zero (`apply` zeroes them) and the workspace keeps its own.
+fn swap_forces(st: &mut State, w: &mut Work, spin_on: bool) {
+    debug_assert!(st.fx.len() == w.fx.len() && st.fy.len() == w.fy.len());
+    std::mem::swap(&mut st.fx, &mut w.fx);
+    std::mem::swap(&mut st.fy, &mut w.fy);
+    if spin_on {
+        std::mem::swap(&mut st.torque, &mut w.tq);
     }
 }
