@@ -1,7 +1,9 @@
 """`Simulation`: builds the engine from a validated config, runs it in chunks with the GIL
 released, and drives the outputs of a run folder.
 
-Run folder (every file written atomically, see `mechanopore.io.atomic`):
+Run folder (every file written atomically, see `mechanopore.io.atomic`; at each checkpoint
+``thermo.csv``, ``fields.npz`` and ``checkpoint.npz`` are written as one group, all staged
+before the first is renamed, so a kill leaves a checkpoint and the tables as of its step):
 
 - ``config.toml``   the resolved configuration, seed included — rerunning it reproduces the run;
 - ``thermo.csv``    step, time, m⟨v_x²⟩, m⟨v_y²⟩, I⟨ω²⟩, virial pressure, momentum, wall crossings;
@@ -38,7 +40,12 @@ from mechanopore.engine import (
     make_engine,
     state_of,
 )
-from mechanopore.io.atomic import atomic_savez, atomic_write_text, write_json
+from mechanopore.io.atomic import (
+    atomic_write_group,
+    atomic_write_text,
+    savez_bytes,
+    write_json,
+)
 from mechanopore.io.layout import RunFolder
 from mechanopore.io.progress import ProgressBar
 from mechanopore.io.provenance import engine_mismatch, provenance, write_engine_stamp
@@ -325,19 +332,26 @@ class Simulation:
         sums = np.asarray(f["sums"]).reshape(f["n_kinds"], 7, f["nx"], f["ny"])
         return sums, int(f["samples"])
 
-    def _write_tables(self) -> None:
-        atomic_write_text(self.folder.thermo, self.thermo.csv())
+    def _tables(self) -> list[tuple[Path, bytes]]:
+        """thermo.csv and fields.npz as of now, as (path, contents)."""
         sums, samples = self._field_sums()
         s, ch = self.cfg.system, self.cfg.channel
         means = field_means(sums, samples, ch.length, ch.height, s.mass, s.inertia)
-        atomic_savez(self.folder.fields, sums=sums, samples=samples, kinds=self.kinds, **means)
+        fields = savez_bytes(sums=sums, samples=samples, kinds=self.kinds, **means)
+        return [
+            (self.folder.thermo, self.thermo.csv().encode("utf-8")),
+            (self.folder.fields, fields),
+        ]
+
+    def _write_tables(self) -> None:
+        atomic_write_group(self._tables())
 
     def _checkpoint(self) -> None:
+        """The checkpoint and the tables as of it, written together (`atomic_write_group`): a
+        kill while they are written leaves the previous checkpoint and its tables."""
         snap = self.engine.snapshot()
         sums, samples = self._field_sums()
-        self._write_tables()
-        atomic_savez(
-            self.folder.checkpoint,
+        checkpoint = savez_bytes(
             **{k: snap[k] for k in CHECKPOINT_KEYS},
             engine_step=self.engine.step,
             step=self.step,
@@ -350,6 +364,7 @@ class Simulation:
             wall_time=self.wall_time,
             **self._capsule_checkpoint(),
         )
+        atomic_write_group([*self._tables(), (self.folder.checkpoint, checkpoint)])
 
     def _capsule_checkpoint(self) -> dict[str, Any]:
         """What a resume needs of the capsules: the engine model (their topology) and the

@@ -27,8 +27,9 @@ def ordinary_mode(path: str | os.PathLike) -> None:
     os.chmod(path, 0o666 & ~_umask())
 
 
-def _atomic(path: Path, write: Callable[[BinaryIO], None]) -> Path:
-    path = Path(path)
+def _staged(path: Path, write: Callable[[BinaryIO], None]) -> str:
+    """Writes a temporary file beside ``path`` with ``write``, fsynced, in the mode an ordinary
+    ``open()`` gives; returns its name (removed again if writing fails)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
@@ -38,12 +39,44 @@ def _atomic(path: Path, write: Callable[[BinaryIO], None]) -> Path:
             os.fsync(fh.fileno())
         # mkstemp creates 0600; give the file the mode an ordinary open() would
         ordinary_mode(tmp)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return tmp
+
+
+def _atomic(path: Path, write: Callable[[BinaryIO], None]) -> Path:
+    path = Path(path)
+    tmp = _staged(path, write)
+    try:
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
     return path
+
+
+def atomic_write_group(files: list[tuple[str | os.PathLike, bytes]]) -> list[Path]:
+    """Writes several files that belong together (a checkpoint and the tables as of it): every
+    one is written and fsynced to its temporary file first, then they are renamed into place
+    one after the other, in the order given. An interrupt while writing leaves all the old
+    files; only one that falls between two of the renames, microseconds apart, leaves some new
+    and some old (each still whole)."""
+    staged: list[tuple[Path, str]] = []
+    try:
+        for path, data in files:
+            p = Path(path)
+            staged.append((p, _staged(p, lambda fh, d=data: fh.write(d))))
+        for p, tmp in staged:
+            os.replace(tmp, p)
+    except BaseException:
+        for _, tmp in staged:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+        raise
+    return [p for p, _ in staged]
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:
@@ -76,10 +109,15 @@ def write_json(path: str | os.PathLike, data: Any) -> Path:
     return atomic_write_text(path, json.dumps(data, indent=2, default=_default) + "\n")
 
 
-def atomic_savez(path: str | os.PathLike, **arrays: Any) -> Path:
-    """``numpy.savez`` to ``path`` atomically (``path`` keeps its name; no ``.npz`` is added)."""
+def savez_bytes(**arrays: Any) -> bytes:
+    """What ``numpy.savez`` would write, as bytes (for :func:`atomic_write_group`)."""
     import numpy as np
 
     buf = io.BytesIO()
     np.savez(buf, **arrays)
-    return atomic_write_bytes(path, buf.getvalue())
+    return buf.getvalue()
+
+
+def atomic_savez(path: str | os.PathLike, **arrays: Any) -> Path:
+    """``numpy.savez`` to ``path`` atomically (``path`` keeps its name; no ``.npz`` is added)."""
+    return atomic_write_bytes(path, savez_bytes(**arrays))
