@@ -332,9 +332,9 @@ class Simulation:
         sums = np.asarray(f["sums"]).reshape(f["n_kinds"], 7, f["nx"], f["ny"])
         return sums, int(f["samples"])
 
-    def _tables(self) -> list[tuple[Path, bytes]]:
-        """thermo.csv and fields.npz as of now, as (path, contents)."""
-        sums, samples = self._field_sums()
+    def _tables(self, sums: np.ndarray, samples: int) -> list[tuple[Path, bytes]]:
+        """thermo.csv and fields.npz as of now (``sums``, ``samples``: `_field_sums`), as (path,
+        contents)."""
         s, ch = self.cfg.system, self.cfg.channel
         means = field_means(sums, samples, ch.length, ch.height, s.mass, s.inertia)
         fields = savez_bytes(sums=sums, samples=samples, kinds=self.kinds, **means)
@@ -342,9 +342,6 @@ class Simulation:
             (self.folder.thermo, self.thermo.csv().encode("utf-8")),
             (self.folder.fields, fields),
         ]
-
-    def _write_tables(self) -> None:
-        atomic_write_group(self._tables())
 
     def _checkpoint(self) -> None:
         """The checkpoint and the tables as of it, written together (`atomic_write_group`): a
@@ -364,7 +361,7 @@ class Simulation:
             wall_time=self.wall_time,
             **self._capsule_checkpoint(),
         )
-        atomic_write_group([*self._tables(), (self.folder.checkpoint, checkpoint)])
+        atomic_write_group([*self._tables(sums, samples), (self.folder.checkpoint, checkpoint)])
 
     def _capsule_checkpoint(self) -> dict[str, Any]:
         """What a resume needs of the capsules: the engine model (their topology) and the

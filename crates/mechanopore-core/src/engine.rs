@@ -177,7 +177,7 @@ impl Engine {
         }
         if recompute_forces {
             e.compute_forces(0.0, false);
-            store_forces(&mut e.st, &e.work, e.model.spin);
+            store_forces(&mut e.st, &mut e.work, e.model.spin);
         }
         Ok(e)
     }

@@ -46,19 +46,30 @@ def _staged(path: Path, write: Callable[[BinaryIO], None]) -> str:
     return tmp
 
 
-def _atomic(path: Path, write: Callable[[BinaryIO], None]) -> Path:
-    path = Path(path)
-    tmp = _staged(path, write)
-    try:
-        os.replace(tmp, path)
-    except BaseException:
+def _discard(staged: list[tuple[Path, str]]) -> None:
+    """Removes the temporary files of ``staged`` that are still there."""
+    for _, tmp in staged:
         if os.path.exists(tmp):
             os.unlink(tmp)
+
+
+def _commit(staged: list[tuple[Path, str]]) -> None:
+    """Renames each staged temporary file onto its path, in order."""
+    try:
+        for path, tmp in staged:
+            os.replace(tmp, path)
+    except BaseException:
+        _discard(staged)
         raise
+
+
+def _atomic(path: Path, write: Callable[[BinaryIO], None]) -> Path:
+    path = Path(path)
+    _commit([(path, _staged(path, write))])
     return path
 
 
-def atomic_write_group(files: list[tuple[str | os.PathLike, bytes]]) -> list[Path]:
+def atomic_write_group(files: list[tuple[str | os.PathLike, bytes]]) -> None:
     """Writes several files that belong together (a checkpoint and the tables as of it): every
     one is written and fsynced to its temporary file first, then they are renamed into place
     one after the other, in the order given. An interrupt while writing leaves all the old
@@ -69,14 +80,10 @@ def atomic_write_group(files: list[tuple[str | os.PathLike, bytes]]) -> list[Pat
         for path, data in files:
             p = Path(path)
             staged.append((p, _staged(p, lambda fh, d=data: fh.write(d))))
-        for p, tmp in staged:
-            os.replace(tmp, p)
     except BaseException:
-        for _, tmp in staged:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
+        _discard(staged)
         raise
-    return [p for p, _ in staged]
+    _commit(staged)
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> Path:

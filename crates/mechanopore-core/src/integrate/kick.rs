@@ -59,33 +59,22 @@ impl Kick {
                 for k in 0..spin.len() {
                     spin[k] += half_dt * (tq[k] + wtq[k]) * inv_i;
                 }
-            } else {
-                tq.fill(0.0);
             }
         });
-        swap_forces(st, w, spin_on);
+        store_forces(st, w, spin_on);
     }
 }
 
-/// Stores the forces `w` in `st` without a kick (the torque is 0 without spin).
-pub(crate) fn store_forces(st: &mut State, w: &Work, spin_on: bool) {
-    st.fx.copy_from_slice(&w.fx);
-    st.fy.copy_from_slice(&w.fy);
-    if spin_on {
-        st.torque.copy_from_slice(&w.tq);
-    } else {
-        st.torque.fill(0.0);
-    }
-}
-
-/// `store_forces` by swapping the arrays (the workspace then holds the old forces, which
-/// nothing reads: the next predictor zero-fills them). Without spins the state's torques stay
-/// zero (`apply` zeroes them) and the workspace keeps its own.
-fn swap_forces(st: &mut State, w: &mut Work, spin_on: bool) {
+/// Stores the forces `w` in `st` (the torque is 0 without spin) by swapping the arrays, not
+/// copying them: the workspace then holds the old forces, which nothing reads (the next
+/// predictor zero-fills it).
+pub(crate) fn store_forces(st: &mut State, w: &mut Work, spin_on: bool) {
     debug_assert!(st.fx.len() == w.fx.len() && st.fy.len() == w.fy.len());
     std::mem::swap(&mut st.fx, &mut w.fx);
     std::mem::swap(&mut st.fy, &mut w.fy);
     if spin_on {
         std::mem::swap(&mut st.torque, &mut w.tq);
+    } else {
+        st.torque.fill(0.0);
     }
 }
