@@ -23,6 +23,7 @@ use crate::domain::Domain;
 use crate::error::{invalid_model, invalid_state, Result};
 use crate::forces::wall::WallCtx;
 use crate::forces::{PairParams, WallParams};
+use crate::ids::IdIndex;
 use crate::integrate::drift::Drift;
 use crate::integrate::kick::{store_forces, Kick};
 use crate::integrate::predict::predict;
@@ -66,7 +67,7 @@ pub struct Engine {
     /// The kind pairs beyond the grid cell and their particles (searched apart).
     long: LongPairs,
     /// Array index of each identifier (u32::MAX for unused identifiers).
-    index_of_id: Vec<u32>,
+    index_of_id: IdIndex,
     /// Which capsule and ring place each identifier has.
     beads: Beads,
     /// The bounce-back of impermeable membranes (scratch kept between steps).
@@ -133,13 +134,14 @@ impl Engine {
                 format!("identifiers must be dense (largest {max_id} for {n} particles)"),
             ));
         }
-        let mut index_of_id = vec![u32::MAX; max_id + 1];
-        for (k, &id) in state.id.iter().enumerate() {
-            index_of_id[id as usize] = k as u32;
-        }
-        let beads = Beads::new(&model, &index_of_id)?;
         let long = LongPairs::new(nk, long, &state);
-        let list = VerletList::new(&model, n);
+        let capsule_ids = model
+            .capsules
+            .iter()
+            .flat_map(|c| c.bead_ids.iter().chain(std::iter::once(&c.centre_id)));
+        let index_of_id = IdIndex::new(capsule_ids.chain(long.ids()).copied(), &state.id);
+        let beads = Beads::new(&model, &index_of_id)?;
+        let list = VerletList::new(&model);
         let mut e = Engine {
             grid_params,
             long,
@@ -177,7 +179,7 @@ impl Engine {
         }
         if recompute_forces {
             e.compute_forces(0.0, false);
-            store_forces(&mut e.st, &mut e.work, e.model.spin);
+            store_forces(&mut e.st, &e.work, e.model.spin);
         }
         Ok(e)
     }
@@ -185,19 +187,19 @@ impl Engine {
     /// Rebuilds the neighbour list, which sorts the arrays into its cell order (`from_ref`:
     /// from the reference positions), and re-indexes the identifiers.
     fn rebuild_list(&mut self, from_ref: bool) {
-        // the force workspace is dead between steps (the next evaluation rewrites it): the
-        // re-sort gathers through one of its arrays instead of allocating
+        // the workspace is dead between steps (the next predictor rewrites it): the re-sort
+        // keeps its order and gathers in the workspace's buffers instead of its own
+        let (scratch, order) = self.work.sort_buffers(self.st.len());
         self.list.rebuild(
             &self.pool,
             self.threads,
             &mut self.st,
             from_ref,
             self.simd,
-            &mut self.work.fx,
+            scratch,
+            order,
         );
-        for (k, &id) in self.st.id.iter().enumerate() {
-            self.index_of_id[id as usize] = k as u32;
-        }
+        self.index_of_id.refresh(&self.st.id);
     }
 
     /// The bytes of the engine's per-particle buffers, by part (their capacities: what the
@@ -211,7 +213,7 @@ impl Engine {
             ("workspace", self.work.heap_bytes()),
             ("pair lists", lists),
             ("cells", cells),
-            ("identifiers", 4 * self.index_of_id.capacity()),
+            ("identifiers", self.index_of_id.heap_bytes()),
             ("capsule table", self.beads.heap_bytes()),
             ("wall flags", self.far_from_walls.capacity()),
         ]
@@ -429,7 +431,7 @@ impl Engine {
         }
         let lambda_dt = self.model.lambda * dt;
         self.compute_forces(lambda_dt, flags_valid);
-        Kick::of(&self.model).apply(&self.pool, &mut self.st, &mut self.work);
+        Kick::of(&self.model).apply(&self.pool, &mut self.st, &self.work);
         if let Some(f) = self.fields.as_mut() {
             if self.step.is_multiple_of(f.every) {
                 f.accumulate(&self.st, domain.lx, domain.ly);
@@ -448,11 +450,8 @@ impl Engine {
             .filter(|c| c.membrane == Membrane::Impermeable)
             .map(|c| {
                 (
-                    c.bead_ids
-                        .iter()
-                        .map(|&id| ioi[id as usize] as usize)
-                        .collect(),
-                    ioi[c.centre_id as usize] as usize,
+                    c.bead_ids.iter().map(|&id| ioi.of(id)).collect(),
+                    ioi.of(c.centre_id),
                 )
             })
             .collect();
@@ -549,7 +548,7 @@ impl Engine {
             return 0.0;
         }
         let ioi = &self.index_of_id;
-        let index = |id: u32| ioi[id as usize] as usize;
+        let index = |id: u32| ioi.of(id);
         let m = &self.model;
         let virial = self.long.add_forces(
             m,
@@ -560,12 +559,14 @@ impl Engine {
             &self.st,
             &mut self.work,
         );
-        let Work { fx, fy, .. } = &mut self.work;
+        let f = &mut self.work.f;
         let (x, y) = (&self.st.x, &self.st.y);
         for cap in &m.capsules {
             let c = index(cap.centre_id);
             let beads: Vec<usize> = cap.bead_ids.iter().map(|&id| index(id)).collect();
-            membranes::add_capsule_forces(cap, m.kbt, m.lx, c, &beads, x, y, fx, fy);
+            membranes::add_capsule_forces(cap, m.kbt, m.lx, c, &beads, x, y, |k, fx, fy| {
+                f[k].add_xy(fx, fy)
+            });
         }
         virial
     }
@@ -575,8 +576,7 @@ impl Engine {
     /// changed.
     pub fn evaluate_forces(&mut self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         self.compute_forces(0.0, false);
-        let w = &self.work;
-        (w.fx.clone(), w.fy.clone(), w.tq.clone())
+        self.work.forces()
     }
 
     /// The test oracle (`oracle.rs`): the same forces by an O(N²) search over all pairs

@@ -43,6 +43,7 @@ pub mod domain;
 pub mod engine;
 pub mod error;
 pub mod forces;
+mod ids;
 mod integrate;
 pub mod membranes;
 pub mod model;

@@ -7,6 +7,7 @@
 
 use crate::domain::Domain;
 use crate::forces::{fdpd_pair, wall_force, PairParams, WallParams};
+use crate::ids::IdIndex;
 use crate::membranes::{self, beads::Beads};
 use crate::model::Model;
 use crate::rng;
@@ -22,7 +23,7 @@ pub(crate) struct System<'a> {
     pub wall: &'a WallParams,
     pub walls: &'a Walls,
     pub beads: &'a Beads,
-    pub index_of_id: &'a [u32],
+    pub index_of_id: &'a IdIndex,
     pub step: u64,
 }
 
@@ -91,13 +92,16 @@ pub(crate) fn forces(s: &System) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         });
     }
     for cap in &m.capsules {
-        let c = s.index_of_id[cap.centre_id as usize] as usize;
+        let c = s.index_of_id.of(cap.centre_id);
         let beads: Vec<usize> = cap
             .bead_ids
             .iter()
-            .map(|&id| s.index_of_id[id as usize] as usize)
+            .map(|&id| s.index_of_id.of(id))
             .collect();
-        membranes::add_capsule_forces(cap, m.kbt, m.lx, c, &beads, &st.x, &st.y, &mut fx, &mut fy);
+        membranes::add_capsule_forces(cap, m.kbt, m.lx, c, &beads, &st.x, &st.y, |k, a, b| {
+            fx[k] += a;
+            fy[k] += b;
+        });
     }
     (fx, fy, tq)
 }

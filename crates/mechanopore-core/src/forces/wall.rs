@@ -175,27 +175,15 @@ impl<'a> WallCtx<'a> {
                 if run > 0 {
                     // SAFETY: chunks are disjoint ranges of k; pair phases are finished; the run
                     // lies within this chunk.
-                    let (fx, fy, tq) = unsafe {
-                        (
-                            out.fx.slice(k..k + run),
-                            out.fy.slice(k..k + run),
-                            out.tq.slice(k..k + run),
-                        )
-                    };
+                    let f = unsafe { out.f.slice(k..k + run) };
                     let (bx, by) = (self.bf[0], self.bf[1]);
-                    fx.iter_mut().for_each(|f| *f += bx);
-                    fy.iter_mut().for_each(|f| *f += by);
-                    tq.iter_mut().for_each(|t| *t += 0.0);
+                    f.iter_mut().for_each(|s| s.add([bx, by, 0.0]));
                     k += run;
                     continue;
                 }
                 let (fx, fy, tq) = self.force(st, work, k, &mut v);
                 // SAFETY: as above.
-                unsafe {
-                    *out.fx.at(k) += fx;
-                    *out.fy.at(k) += fy;
-                    *out.tq.at(k) += tq;
-                }
+                unsafe { (*out.f.at(k)).add([fx, fy, tq]) };
                 k += 1;
             }
             v
@@ -288,11 +276,10 @@ mod tests {
         let v1 = wc.add_forces(&pool, &st, &mut with, Some(&far));
         assert_eq!(v0.to_bits(), v1.to_bits());
         for k in 0..n {
-            assert_eq!(work.fx[k].to_bits(), with.fx[k].to_bits());
-            assert_eq!(work.fy[k].to_bits(), with.fy[k].to_bits());
-            assert_eq!(work.tq[k].to_bits(), with.tq[k].to_bits());
+            let (a, b) = (work.f[k].0, with.f[k].0);
+            assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits));
             if far[k] != 0 {
-                assert_eq!((work.fx[k], work.fy[k], work.tq[k]), (0.06, -0.01, 0.0));
+                assert_eq!(a, [0.06, -0.01, 0.0, 0.0]);
                 let d = walls.signed_distances(300.0, st.x[k], st.y[k]);
                 assert!(d.iter().all(|d| d.abs() > model.wall.r_cut), "{k}: {d:?}");
             }

@@ -1,7 +1,6 @@
 //! The second half-kick, v ← v + ½ Δt (F + F')/m and ω ← ω + ½ Δt (τ + τ')/I (physics.md §3),
-//! and the store of the new forces (the working arrays are in the state's order: no scatter).
-//! The new forces are stored by swapping the state's force arrays with the workspace's, not by
-//! copying: the workspace's arrays are dead until the next predictor, which zero-fills them.
+//! and the store of the new forces F', τ' into the state, in the same pass (the workspace's slots
+//! are in the state's order: no scatter).
 
 use super::StatePtrs;
 use crate::model::Model;
@@ -28,7 +27,7 @@ impl Kick {
     }
 
     /// Second half-kick with the new forces `w` (the state's order), and stores them in `st`.
-    pub(crate) fn apply(&self, pool: &Pool, st: &mut State, w: &mut Work) {
+    pub(crate) fn apply(&self, pool: &Pool, st: &mut State, w: &Work) {
         let n = st.len();
         let Kick {
             half_dt,
@@ -50,31 +49,25 @@ impl Kick {
                     p.torque.slice(r.clone()),
                 )
             };
-            let (wfx, wfy, wtq) = (&w.fx[r.clone()], &w.fy[r.clone()], &w.tq[r]);
+            let new = &w.f[r];
             for k in 0..vx.len() {
-                vx[k] += half_dt * (fx[k] + wfx[k]) * inv_m;
-                vy[k] += half_dt * (fy[k] + wfy[k]) * inv_m;
-            }
-            if spin_on {
-                for k in 0..spin.len() {
-                    spin[k] += half_dt * (tq[k] + wtq[k]) * inv_i;
+                let [nfx, nfy, ntq, _] = new[k].0;
+                vx[k] += half_dt * (fx[k] + nfx) * inv_m;
+                vy[k] += half_dt * (fy[k] + nfy) * inv_m;
+                fx[k] = nfx;
+                fy[k] = nfy;
+                if spin_on {
+                    spin[k] += half_dt * (tq[k] + ntq) * inv_i;
                 }
+                tq[k] = if spin_on { ntq } else { 0.0 };
             }
         });
-        store_forces(st, w, spin_on);
     }
 }
 
-/// Stores the forces `w` in `st` (the torque is 0 without spin) by swapping the arrays, not
-/// copying them: the workspace then holds the old forces, which nothing reads (the next
-/// predictor zero-fills it).
-pub(crate) fn store_forces(st: &mut State, w: &mut Work, spin_on: bool) {
-    debug_assert!(st.fx.len() == w.fx.len() && st.fy.len() == w.fy.len());
-    std::mem::swap(&mut st.fx, &mut w.fx);
-    std::mem::swap(&mut st.fy, &mut w.fy);
-    if spin_on {
-        std::mem::swap(&mut st.torque, &mut w.tq);
-    } else {
-        st.torque.fill(0.0);
-    }
+/// Stores the forces `w` in `st` (the torque is 0 without spin).
+pub(crate) fn store_forces(st: &mut State, w: &Work, spin_on: bool) {
+    let (fx, fy, tq) = w.forces();
+    (st.fx, st.fy) = (fx, fy);
+    st.torque = if spin_on { tq } else { vec![0.0; st.len()] };
 }

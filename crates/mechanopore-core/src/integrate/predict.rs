@@ -3,12 +3,12 @@
 //! forces' working arrays, in the state's own order (no gather: the state is in cell order).
 
 use crate::model::Model;
-use crate::neighbors::work::Work;
+use crate::neighbors::work::{Slot, Work};
 use crate::parallel::{chunk, chunks, Pool};
 use crate::state::State;
 
-/// Fills `w` (the state's order) with the predicted velocities and spins (`lambda_dt` = λΔt; 0 evaluates at the velocities themselves;
-/// spins are 0 without spin) and zero forces.
+/// Fills `w` (the state's order) with the predicted velocities and spins (`lambda_dt` = λΔt; 0
+/// evaluates at the velocities themselves; spins are 0 without spin) and zero forces.
 pub(crate) fn predict(pool: &Pool, st: &State, model: &Model, lambda_dt: f64, w: &mut Work) {
     let n = st.len();
     w.resize(n);
@@ -18,14 +18,12 @@ pub(crate) fn predict(pool: &Pool, st: &State, model: &Model, lambda_dt: f64, w:
     pool.for_each(chunks(n), |c| {
         let r = chunk(c, n);
         // SAFETY: chunks are disjoint ranges of k.
-        let (vx, vy, spin, fx, fy, tq) = unsafe {
+        let (vx, vy, spin, f) = unsafe {
             (
                 wp.vx.slice(r.clone()),
                 wp.vy.slice(r.clone()),
                 wp.spin.slice(r.clone()),
-                wp.fx.slice(r.clone()),
-                wp.fy.slice(r.clone()),
-                wp.tq.slice(r.clone()),
+                wp.f.slice(r.clone()),
             )
         };
         let (svx, svy, sfx, sfy) = (
@@ -46,8 +44,6 @@ pub(crate) fn predict(pool: &Pool, st: &State, model: &Model, lambda_dt: f64, w:
         } else {
             spin.fill(0.0);
         }
-        fx.fill(0.0);
-        fy.fill(0.0);
-        tq.fill(0.0);
+        f.fill(Slot::default());
     });
 }

@@ -2,6 +2,7 @@
 //! the bonded-neighbour rule of the capsule–capsule pairs (physics.md §5.4).
 
 use crate::error::{invalid_model, Result};
+use crate::ids::IdIndex;
 use crate::model::Model;
 
 /// Per identifier from the smallest capsule identifier to the largest: (capsule, bead index)
@@ -24,18 +25,24 @@ impl Beads {
         8 * self.table.capacity()
     }
 
-    /// The table of the model's capsules; `index_of_id` has an entry per identifier up to the
-    /// largest (u32::MAX for unused identifiers). Refuses a capsule that names an identifier no
-    /// particle has, and a particle named twice.
-    pub(crate) fn new(model: &Model, index_of_id: &[u32]) -> Result<Beads> {
-        let max_id = index_of_id.len() - 1;
+    /// The table of the model's capsules; `index_of_id` spans every capsule's identifiers.
+    /// Refuses a capsule that names an identifier no particle has, and a particle named twice.
+    pub(crate) fn new(model: &Model, index_of_id: &IdIndex) -> Result<Beads> {
+        // every identifier first, so that the table below spans existing particles' only
+        for (c, cap) in model.capsules.iter().enumerate() {
+            let mut ids = cap.bead_ids.iter().chain(std::iter::once(&cap.centre_id));
+            if let Some(id) = ids.find(|&&id| index_of_id.get(id).is_none()) {
+                return Err(invalid_model(
+                    format!("capsules[{c}].bead_ids"),
+                    format!("no particle has identifier {id}"),
+                ));
+            }
+        }
         let ids = model
             .capsules
             .iter()
             .flat_map(|c| c.bead_ids.iter().chain(std::iter::once(&c.centre_id)));
         let (lo, hi) = ids.fold((u32::MAX, 0), |(lo, hi), &id| (lo.min(id), hi.max(id)));
-        // an identifier beyond every particle's is refused below, before the table is used
-        let hi = hi.min(max_id as u32);
         let first = if lo > hi { 0 } else { lo };
         let len = if lo > hi { 0 } else { (hi - lo) as usize + 1 };
         let mut bead_of = vec![NONE; len];
@@ -47,12 +54,6 @@ impl Beads {
                 .enumerate()
             {
                 let field = format!("capsules[{c}].bead_ids");
-                if id as usize > max_id || index_of_id[id as usize] == u32::MAX {
-                    return Err(invalid_model(
-                        field,
-                        format!("no particle has identifier {id}"),
-                    ));
-                }
                 let slot = &mut bead_of[(id - first) as usize];
                 if slot.0 != u32::MAX {
                     return Err(invalid_model(

@@ -29,6 +29,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::domain::Domain;
 use crate::error::{invalid_model, Result};
+use crate::ids::IdIndex;
 use crate::state::State;
 
 /// Whether fluid may cross the membrane (physics.md §5.5).
@@ -174,8 +175,9 @@ pub fn add_forces(
     (fcx, fcy)
 }
 
-/// Adds the elastic forces of capsule `cap` to `fx`, `fy`: `c` and `beads` are the indices of
-/// its centre and ring beads in `x`, `y`; the ring is unwrapped about the centre (period `lx`).
+/// Hands the elastic forces of capsule `cap` to `add(index, fx, fy)`, the beads in ring order
+/// and then the centre: `c` and `beads` are the indices of its centre and ring beads in `x`,
+/// `y`; the ring is unwrapped about the centre (period `lx`).
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn add_capsule_forces(
     cap: &CapsuleModel,
@@ -185,8 +187,7 @@ pub(crate) fn add_capsule_forces(
     beads: &[usize],
     x: &[f64],
     y: &[f64],
-    fx: &mut [f64],
-    fy: &mut [f64],
+    mut add: impl FnMut(usize, f64, f64),
 ) {
     let (cx, cy) = (x[c], y[c]);
     let xs: Vec<f64> = beads.iter().map(|&k| x[k]).collect();
@@ -195,11 +196,9 @@ pub(crate) fn add_capsule_forces(
     let (mut bfx, mut bfy) = (vec![0.0; beads.len()], vec![0.0; beads.len()]);
     let (fcx, fcy) = add_forces(cap, kbt, cx, cy, &xs, &ys, &mut bfx, &mut bfy);
     for (b, &k) in beads.iter().enumerate() {
-        fx[k] += bfx[b];
-        fy[k] += bfy[b];
+        add(k, bfx[b], bfy[b]);
     }
-    fx[c] += fcx;
-    fy[c] += fcy;
+    add(c, fcx, fcy);
 }
 
 /// Identifiers of the particles (other than its own ring beads) inside the ring of capsule `c`
@@ -209,15 +208,15 @@ pub(crate) fn particles_inside(
     c: usize,
     d: Domain,
     st: &State,
-    index_of_id: &[u32],
+    index_of_id: &IdIndex,
     beads: &beads::Beads,
 ) -> Vec<u32> {
     let ioi = index_of_id;
-    let ci = ioi[cap.centre_id as usize] as usize;
+    let ci = ioi.of(cap.centre_id);
     let (cx, cy) = (st.x[ci], st.y[ci]);
     let (mut rx, mut ry) = (Vec::new(), Vec::new());
     for &id in &cap.bead_ids {
-        let k = ioi[id as usize] as usize;
+        let k = ioi.of(id);
         rx.push(cx + d.image_x(st.x[k] - cx));
         ry.push(cy + d.image_y(st.y[k] - cy));
     }

@@ -59,41 +59,47 @@ pub(crate) struct CellList {
     pub strips: Strips,
     /// First cell-order slot of each cell, then the end (`ncx · ncy + 1` entries).
     pub cell_start: Vec<u32>,
-    /// Array index of each cell-order slot.
-    pub order: Vec<u32>,
     /// Per-thread cell counts of the binning, then their first slots (`bin`).
     hist: Vec<u32>,
 }
 
 impl CellList {
-    /// Bytes of the buffers (cell starts, sort order, the binning's counts).
+    /// Bytes of the buffers (cell starts, the binning's counts).
     pub(crate) fn heap_bytes(&self) -> usize {
-        4 * (self.cell_start.capacity() + self.order.capacity() + self.hist.capacity())
+        4 * (self.cell_start.capacity() + self.hist.capacity())
     }
 
-    /// The cells of `grid`, for `n` particles (binned by `bin`).
-    pub(crate) fn new(grid: Grid, n: usize) -> CellList {
+    /// The cells of `grid` (binned by `bin`).
+    pub(crate) fn new(grid: Grid) -> CellList {
         CellList {
             grid,
             strips: Strips::new(grid.ncx),
             cell_start: vec![0; grid.ncx * grid.ncy + 1],
-            order: vec![0; n],
             hist: Vec::new(),
         }
     }
 
-    /// Sorts the particles by cell into `order` and `cell_start`: a stable counting sort, so the
+    /// Sorts the particles by cell into `cell_start` and `order` (the array index of each
+    /// cell-order slot; its first `x.len()` entries; the caller's buffer, which lives only as
+    /// long as a rebuild needs it): a stable counting sort, so the
     /// order depends on the state only. The index range is cut into one part per thread; each
     /// part is counted and then scattered on its own, after a serial pass that gives part p of
     /// cell c its first slot (all parts before p in cell c, then p). This is the serial stable
     /// sort's result for any number of parts, so the thread count never changes it.
-    pub(crate) fn bin(&mut self, pool: &Pool, threads: usize, x: &[f64], y: &[f64]) {
+    pub(crate) fn bin(
+        &mut self,
+        pool: &Pool,
+        threads: usize,
+        x: &[f64],
+        y: &[f64],
+        order: &mut [u32],
+    ) {
         let n = x.len();
         let g = self.grid;
         let ncell = g.ncx * g.ncy;
         let parts = threads.clamp(1, n.max(1));
         let per = n.div_ceil(parts);
-        self.order.resize(n, 0);
+        assert!(order.len() >= n, "the sort order needs {n} entries");
         self.hist.resize(parts * ncell, 0);
         let hp = SyncPtr(self.hist.as_mut_ptr());
         pool.for_each(parts, |p| {
@@ -117,7 +123,7 @@ impl CellList {
         self.cell_start[ncell] = next;
         // fresh pointers: the serial pass above borrowed hist mutably
         let hp = SyncPtr(self.hist.as_mut_ptr());
-        let op = SyncPtr(self.order.as_mut_ptr());
+        let op = SyncPtr(order.as_mut_ptr());
         pool.for_each(parts, |p| {
             // SAFETY: row p is part p's; the slots it hands out are disjoint from every other
             // part's (they are counted apart above) and lie below n.

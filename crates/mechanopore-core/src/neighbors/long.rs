@@ -59,6 +59,11 @@ impl LongPairs {
         LongPairs { nk, long, ids }
     }
 
+    /// The identifiers of the particles that take part in long pairs.
+    pub(crate) fn ids(&self) -> &[u32] {
+        &self.ids
+    }
+
     /// Whether no particle takes part in a long pair.
     pub(crate) fn is_empty(&self) -> bool {
         self.ids.is_empty()
@@ -85,9 +90,7 @@ impl LongPairs {
             vx,
             vy,
             spin,
-            fx: afx,
-            fy: afy,
-            tq: atq,
+            f: out,
         } = work;
         let domain = Domain::of(m);
         let nk = self.nk;
@@ -122,12 +125,9 @@ impl LongPairs {
                     xi2,
                     conservative,
                 );
-                afx[i] += f.fx;
-                afy[i] += f.fy;
-                afx[j] -= f.fx;
-                afy[j] -= f.fy;
-                atq[i] += f.torque;
-                atq[j] += f.torque;
+                let v = [f.fx, f.fy, f.torque];
+                out[i].add(v);
+                out[j].add_reaction(v);
                 virial += f.virial;
             }
         }

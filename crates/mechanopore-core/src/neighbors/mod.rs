@@ -18,4 +18,5 @@ pub(crate) mod cells;
 pub(crate) mod long;
 #[allow(unsafe_code)]
 pub(crate) mod verlet;
+#[allow(unsafe_code)]
 pub(crate) mod work;

@@ -137,8 +137,8 @@ impl VerletList {
         self.strips.iter().map(|s| s.j.len() - PAD).sum()
     }
 
-    /// The list of a model for `n` particles (empty until `rebuild`).
-    pub(crate) fn new(model: &Model, n: usize) -> VerletList {
+    /// The list of a model (empty until `rebuild`).
+    pub(crate) fn new(model: &Model) -> VerletList {
         let cut = model.grid_cutoff();
         let mut r_list = (cut + model.skin).min(model.lx / 3.0);
         if model.periodic_y {
@@ -149,7 +149,7 @@ impl VerletList {
         let half = (0.5 * skin - 1e-9 * r_list).max(0.0);
         let grid = Grid::with_edge(model, r_list);
         VerletList {
-            cells: CellList::new(grid, n),
+            cells: CellList::new(grid),
             r_list,
             rebuild_disp2: half * half,
             strips: Vec::new(),
@@ -228,7 +228,9 @@ impl VerletList {
     /// positions, which are kept) and lists the pairs; without `from_ref` the positions become
     /// the references. The caller re-indexes the identifiers (the arrays moved).
     /// `simd` allows the AVX2 scan of the candidates (the list is the same either way);
-    /// `scratch` is a buffer the re-sort gathers through (its contents are lost).
+    /// `scratch` is a buffer the re-sort gathers through and `order` one for the sort order, at
+    /// least as long as the state (the contents of both are lost).
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn rebuild(
         &mut self,
         pool: &Pool,
@@ -237,13 +239,14 @@ impl VerletList {
         from_ref: bool,
         simd: bool,
         scratch: &mut Vec<f64>,
+        order: &mut [u32],
     ) {
         if from_ref {
-            self.cells.bin(pool, threads, &st.x_ref, &st.y_ref);
+            self.cells.bin(pool, threads, &st.x_ref, &st.y_ref, order);
         } else {
-            self.cells.bin(pool, threads, &st.x, &st.y);
+            self.cells.bin(pool, threads, &st.x, &st.y, order);
         }
-        let order = &self.cells.order;
+        let order = &order[..st.len()];
         if order.iter().enumerate().any(|(k, &i)| i as usize != k) {
             st.permute(order, scratch);
         }
@@ -553,7 +556,7 @@ impl Batch {
 }
 
 impl VerletList {
-    /// Adds the pair forces of the list to `work.fx`, `fy`, `tq` (positions, identifiers and
+    /// Adds the pair forces of the list to the force slots of `work` (positions, identifiers and
     /// kinds from `st`, predicted velocities from `work`): the strips in two phases (even strips
     /// in parallel, then odd ones); returns Σ r·F^C, summed in strip order.
     pub(crate) fn add_pair_forces(
@@ -660,15 +663,11 @@ impl<'a> PairCtx<'a> {
             *virial += f.vir[l];
             // SAFETY: i lies in the running strip's index range and j in it or in the first
             // column of the next strip (module docs); no strip running now touches them.
+            // without the transverse force the torque lane gets + 0.0, which leaves its +0.0
+            let v = [f.fx[l], f.fy[l], if T { f.tq[l] } else { 0.0 }];
             unsafe {
-                *out.fx.at(i) += f.fx[l];
-                *out.fy.at(i) += f.fy[l];
-                *out.fx.at(j) -= f.fx[l];
-                *out.fy.at(j) -= f.fy[l];
-                if T {
-                    *out.tq.at(i) += f.tq[l];
-                    *out.tq.at(j) += f.tq[l];
-                }
+                (*out.f.at(i)).add(v);
+                (*out.f.at(j)).add_reaction(v);
             }
         }
         b.p.n = 0;
@@ -1070,8 +1069,9 @@ mod tests {
             st.kind.push(0);
         }
         let pool = Pool::new(1).unwrap();
-        let mut list = VerletList::new(&model, st.len());
-        list.rebuild(&pool, 1, &mut st, false, true, &mut Vec::new());
+        let mut list = VerletList::new(&model);
+        let mut order = vec![0; st.len()];
+        list.rebuild(&pool, 1, &mut st, false, true, &mut Vec::new(), &mut order);
         let (mut odd, mut strips) = (0, 0);
         for s in list.strips.iter().filter(|s| s.i1 > s.i0) {
             strips += 1;
