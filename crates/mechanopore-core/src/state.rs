@@ -145,7 +145,7 @@ impl State {
     /// Reorders every array by `order` (new position k holds old particle order[k]) through
     /// `scratch`, whose contents are lost: each f64 array is
     /// gathered into it and the two buffers are swapped, so a re-sort allocates nothing once
-    /// `scratch` has grown to the state's length (the engine lends its force workspace, which
+    /// `scratch` has grown to the state's length (the engine lends its workspace's `vx`, which
     /// the next force evaluation overwrites anyway).
     pub fn permute(&mut self, order: &[u32], scratch: &mut Vec<f64>) {
         fn p<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
