@@ -279,7 +279,15 @@ impl VerletList {
         y: &[f64],
         simd: bool,
     ) {
-        let simd = simd && pairs::have_avx2();
+        let simd = if !simd {
+            Near::Scalar
+        } else {
+            match pairs::simd_path() {
+                pairs::SimdPath::Avx512 => Near::Avx512,
+                pairs::SimdPath::Avx2 => Near::Avx2,
+                pairs::SimdPath::Scalar => Near::Scalar,
+            }
+        };
         let g = self.cells.grid;
         let cs = &self.cells.cell_start;
         let (box_x, box_y, periodic_y) = (self.domain.lx, self.domain.ly, self.domain.periodic_y);
@@ -374,8 +382,20 @@ fn reserve_some(j: &mut Vec<u32>, more: usize) {
     }
 }
 
-/// Appends to `j` every k in [t0, t1) with (xi − x_k)² + (yi − y_k)² < r2, in k order; with
-/// `simd` (the CPU has AVX2) four candidates at a time, with the same IEEE operations.
+/// How `near` tests a cell's candidates; every way lists the same candidates in the same order.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Near {
+    /// One at a time.
+    Scalar,
+    /// Four at a time, then one at a time (the CPU has AVX2).
+    Avx2,
+    /// Eight at a time, the last ones masked, so a cell of up to eight particles (the paper
+    /// fluid has about five) is one step (the CPU has AVX-512F).
+    Avx512,
+}
+
+/// Appends to `j` every k in [t0, t1) with (xi − x_k)² + (yi − y_k)² < r2, in k order; the
+/// vector ways use the same IEEE operations per candidate.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn near(
@@ -387,13 +407,19 @@ fn near(
     t0: usize,
     t1: usize,
     r2: f64,
-    simd: bool,
+    simd: Near,
 ) {
     let mut k = t0;
     #[cfg(target_arch = "x86_64")]
-    if simd {
-        // SAFETY: simd is set only when the CPU has AVX2; the loads stay below t1 <= len.
-        k = unsafe { near_avx2(j, xi, yi, x, y, t0, t1, r2) };
+    match simd {
+        // SAFETY: Avx2 and Avx512 are chosen only where the CPU has them; the loads stay below
+        // t1 <= len (the AVX-512 ones masked there).
+        Near::Avx2 => k = unsafe { near_avx2(j, xi, yi, x, y, t0, t1, r2) },
+        Near::Avx512 => {
+            unsafe { near_avx512(j, xi, yi, x, y, t0, t1, r2) };
+            return;
+        }
+        Near::Scalar => {}
     }
     let _ = simd;
     reserve_some(j, t1.saturating_sub(k));
@@ -443,6 +469,54 @@ unsafe fn near_avx2(
     // SAFETY: entries below len were written above (or were there), len <= capacity.
     j.set_len(len);
     k
+}
+
+/// `near` eight candidates at a time over all of [t0, t1), the last group's missing lanes
+/// masked off (a masked load reads nothing there).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn near_avx512(
+    j: &mut Vec<u32>,
+    xi: f64,
+    yi: f64,
+    x: &[f64],
+    y: &[f64],
+    t0: usize,
+    t1: usize,
+    r2: f64,
+) {
+    use std::arch::x86_64::*;
+    assert!(t1 <= x.len() && t1 <= y.len());
+    reserve_some(j, t1.saturating_sub(t0) + 2 * LANES);
+    let (vxi, vyi, vr2) = (_mm512_set1_pd(xi), _mm512_set1_pd(yi), _mm512_set1_pd(r2));
+    let lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 0, 0, 0, 0, 0, 0, 0, 0);
+    let p = j.as_mut_ptr();
+    let mut len = j.len();
+    let mut k = t0;
+    while k < t1 {
+        let m: __mmask8 = if t1 - k >= 8 {
+            0xFF
+        } else {
+            (1u8 << (t1 - k)) - 1
+        };
+        // SAFETY: the lanes at k + 8 > t1 are masked off, and a masked load does not touch them.
+        let dx = _mm512_sub_pd(vxi, _mm512_maskz_loadu_pd(m, x.as_ptr().add(k)));
+        let dy = _mm512_sub_pd(vyi, _mm512_maskz_loadu_pd(m, y.as_ptr().add(k)));
+        let d2 = _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy));
+        let ok = _mm512_mask_cmp_pd_mask::<_CMP_LT_OQ>(m, d2, vr2);
+        let kv = _mm512_add_epi32(_mm512_set1_epi32(k as i32), lane);
+        // compressed register to register, then one whole store (a compress to memory is slow
+        // on AMD's cores), the accepted indices first
+        let kc = _mm512_maskz_compress_epi32(ok as __mmask16, kv);
+        // SAFETY: the capacity holds len + 8 entries (reserved above; len grows by the accepted
+        // ones only, at most 8 a group, and the reserve covers every group).
+        _mm256_storeu_si256(p.add(len) as *mut __m256i, _mm512_castsi512_si256(kc));
+        len += ok.count_ones() as usize;
+        k += 8;
+    }
+    // SAFETY: entries below len were written above (or were there), len <= capacity.
+    j.set_len(len);
 }
 
 /// For a 4-bit lane mask, the 32-bit lane indices that move the selected 64-bit lanes to the
@@ -1047,6 +1121,47 @@ impl PairCtx<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// `near` lists the same candidates in the same order one at a time, four at a time and
+    /// eight at a time (masked), for every cell size up to 40 and every start, on the ways the
+    /// CPU has; candidates near the cutoff included.
+    #[test]
+    fn near_lists_the_same_on_every_way() {
+        let mut rnd = crate::testing::uniform(11);
+        let n = 64;
+        let x: Vec<f64> = (0..n).map(|_| 2.0 * rnd()).collect();
+        let y: Vec<f64> = (0..n).map(|_| 2.0 * rnd()).collect();
+        let mut ways = vec![Near::Scalar];
+        if pairs::best_simd_path() >= pairs::SimdPath::Avx2 {
+            ways.push(Near::Avx2);
+        }
+        if pairs::best_simd_path() >= pairs::SimdPath::Avx512 {
+            ways.push(Near::Avx512);
+        }
+        let mut checked = 0;
+        for t0 in 0..24 {
+            for t1 in t0..(t0 + 40).min(n) {
+                let (xi, yi) = (x[t0], y[t0] + 0.01);
+                // a cutoff through the candidates: some in, some out, one at r² = r2 exactly
+                let m = (t0 + t1) / 2;
+                let r2 = (xi - x[m]).powi(2) + (yi - y[m]).powi(2);
+                let lists: Vec<Vec<u32>> = ways
+                    .iter()
+                    .map(|&w| {
+                        let mut j = vec![7u32];
+                        near(&mut j, xi, yi, &x, &y, t0, t1, r2, w);
+                        j
+                    })
+                    .collect();
+                for l in &lists[1..] {
+                    assert_eq!(l, &lists[0], "cell {t0}..{t1}");
+                }
+                checked += lists[0].len();
+            }
+        }
+        assert!(checked > 1000, "{checked} listed");
+        eprintln!("{} ways, {checked} entries", ways.len());
+    }
 
     /// Every strip's list: whole groups of four, each particle's last group marked, and the
     /// `PAD` tail entries the strip's last particle, so that the lanes the AVX-512 scan reads
