@@ -38,8 +38,16 @@ impl<T> SyncPtr<T> {
     }
 }
 
-/// Indices per chunk of the per-particle loops.
+/// Indices per chunk of the per-particle loops that sum a floating-point value over their
+/// particles (the wall pass's virial): each chunk sums its own, in index order, and the chunks'
+/// sums are added in chunk order, so this size is part of that value's bits.
 pub(crate) const CHUNK: usize = 4096;
+
+/// Indices per chunk of the per-particle passes that sum no floating-point value over particles
+/// (drift, predictor, kick, the rebuild test), whose results do not depend on where the chunks
+/// end: small enough that two threads share the paper fluid's 36 000 particles evenly (with
+/// `CHUNK`, 9 chunks went 5 and 4).
+pub(crate) const PASS_CHUNK: usize = 1024;
 
 /// The number of chunks of `n` indices.
 #[inline(always)]
@@ -51,6 +59,18 @@ pub(crate) fn chunks(n: usize) -> usize {
 #[inline(always)]
 pub(crate) fn chunk(c: usize, n: usize) -> std::ops::Range<usize> {
     c * CHUNK..((c + 1) * CHUNK).min(n)
+}
+
+/// The number of pass chunks (`PASS_CHUNK`) of `n` indices.
+#[inline(always)]
+pub(crate) fn pass_chunks(n: usize) -> usize {
+    n.div_ceil(PASS_CHUNK)
+}
+
+/// The indices of pass chunk `c` of `n`.
+#[inline(always)]
+pub(crate) fn pass_chunk(c: usize, n: usize) -> std::ops::Range<usize> {
+    c * PASS_CHUNK..((c + 1) * PASS_CHUNK).min(n)
 }
 
 /// The engine's worker threads. With one thread the work runs on the calling thread: handing it

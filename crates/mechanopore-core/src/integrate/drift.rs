@@ -21,7 +21,7 @@ use crate::domain::Domain;
 use crate::error::{Error, Result};
 use crate::membranes::bounce::{Bouncer, Candidate};
 use crate::pairs::SimdPath;
-use crate::parallel::{chunk, chunks, Pool, SyncPtr};
+use crate::parallel::{pass_chunk, pass_chunks, Pool, SyncPtr};
 use crate::state::State;
 use crate::walls::crossing::{Crossing, Reversed};
 use crate::walls::Walls;
@@ -247,10 +247,10 @@ impl Drift<'_> {
         };
         #[cfg(not(target_arch = "x86_64"))]
         let _ = path;
-        let results: Vec<ChunkResult> = pool.map(chunks(n), |c| {
+        let results: Vec<ChunkResult> = pool.map(pass_chunks(n), |c| {
             let mut crossed = 0u64;
             let mut near = Vec::new();
-            let range = chunk(c, n);
+            let range = pass_chunk(c, n);
             let mut i = range.start;
             // particles below this index go through the scalar code (their group was not all
             // plain)

@@ -5,7 +5,7 @@
 use super::StatePtrs;
 use crate::model::Model;
 use crate::neighbors::work::Work;
-use crate::parallel::{chunk, chunks, Pool};
+use crate::parallel::{pass_chunk, pass_chunks, Pool};
 use crate::state::State;
 
 /// The constants of the half-kick.
@@ -36,8 +36,8 @@ impl Kick {
             spin_on,
         } = *self;
         let p = StatePtrs::new(st);
-        pool.for_each(chunks(n), |c| {
-            let r = chunk(c, n);
+        pool.for_each(pass_chunks(n), |c| {
+            let r = pass_chunk(c, n);
             // SAFETY: chunks are disjoint ranges of indices.
             let (vx, vy, spin, fx, fy, tq) = unsafe {
                 (

@@ -4,7 +4,7 @@
 
 use crate::model::Model;
 use crate::neighbors::work::{Slot, Work};
-use crate::parallel::{chunk, chunks, Pool};
+use crate::parallel::{pass_chunk, pass_chunks, Pool};
 use crate::state::State;
 
 /// Fills `w` (the state's order) with the predicted velocities and spins (`lambda_dt` = λΔt; 0
@@ -15,8 +15,8 @@ pub(crate) fn predict(pool: &Pool, st: &State, model: &Model, lambda_dt: f64, w:
     let (km, ki) = (lambda_dt / model.mass, lambda_dt / model.inertia);
     let spin_on = model.spin;
     let wp = w.ptrs();
-    pool.for_each(chunks(n), |c| {
-        let r = chunk(c, n);
+    pool.for_each(pass_chunks(n), |c| {
+        let r = pass_chunk(c, n);
         // SAFETY: chunks are disjoint ranges of k.
         let (vx, vy, spin, f) = unsafe {
             (

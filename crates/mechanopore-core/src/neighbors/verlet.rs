@@ -54,7 +54,7 @@ use crate::domain::Domain;
 use crate::forces::PairParams;
 use crate::model::{Model, PairPrecision};
 use crate::pairs::{self, PairBatch, PairEnv, PairOut, BATCH};
-use crate::parallel::{chunk, chunks, Pool};
+use crate::parallel::{pass_chunk, pass_chunks, Pool};
 use crate::rng::Noise;
 use crate::state::State;
 
@@ -195,9 +195,9 @@ impl VerletList {
                 r[3].max(q[3]),
             ]
         };
-        let first = pool.map(chunks(n), |c| {
+        let first = pool.map(pass_chunks(n), |c| {
             let (mut m, mut r) = (0.0f64, NONE);
-            for i in chunk(c, n) {
+            for i in pass_chunk(c, n) {
                 let (dx, dy) = disp(i);
                 m = m.max(dx * dx + dy * dy);
                 r = join(r, [dx, dx, dy, dy]);
@@ -212,9 +212,9 @@ impl VerletList {
         }
         // then from the middle of the range
         let (mx, my) = (0.5 * (r[0] + r[1]), 0.5 * (r[2] + r[3]));
-        let max = pool.map(chunks(n), |c| {
+        let max = pool.map(pass_chunks(n), |c| {
             let mut m = 0.0f64;
-            for i in chunk(c, n) {
+            for i in pass_chunk(c, n) {
                 let (dx, dy) = disp(i);
                 let (dx, dy) = (dx - mx, dy - my);
                 m = m.max(dx * dx + dy * dy);
