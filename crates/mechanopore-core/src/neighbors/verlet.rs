@@ -339,11 +339,12 @@ impl VerletList {
                 ];
                 for i in s0..s1 {
                     let first = j.len();
-                    near(j, x[i], y[i], x, y, i + 1, s1, r2, simd);
+                    let at = |xi, yi| Probe { xi, yi, x, y, r2 };
+                    near(j, at(x[i], y[i]), i + 1, s1, simd);
                     for (ncx, ncy, sx, sy) in stencil.into_iter().flatten() {
                         let n = ncx * g.ncy + ncy;
                         let (t0, t1) = (cs[n] as usize, cs[n + 1] as usize);
-                        near(j, x[i] - sx, y[i] - sy, x, y, t0, t1, r2, simd);
+                        near(j, at(x[i] - sx, y[i] - sy), t0, t1, simd);
                     }
                     // one or more whole groups of four: i itself fills the last one (a pair at
                     // r² = 0, which every scan rejects), so that the AVX2 scan runs over the
@@ -394,29 +395,29 @@ enum Near {
     Avx512,
 }
 
-/// Appends to `j` every k in [t0, t1) with (xi − x_k)² + (yi − y_k)² < r2, in k order; the
-/// vector ways use the same IEEE operations per candidate.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn near(
-    j: &mut Vec<u32>,
+/// A point whose neighbours `near` lists: those k with (xi − x_k)² + (yi − y_k)² < r2.
+#[derive(Clone, Copy)]
+struct Probe<'a> {
     xi: f64,
     yi: f64,
-    x: &[f64],
-    y: &[f64],
-    t0: usize,
-    t1: usize,
+    x: &'a [f64],
+    y: &'a [f64],
     r2: f64,
-    simd: Near,
-) {
+}
+
+/// Appends to `j` every neighbour k of `q` in [t0, t1), in k order; the vector ways use the
+/// same IEEE operations per candidate.
+#[inline(always)]
+fn near(j: &mut Vec<u32>, q: Probe, t0: usize, t1: usize, simd: Near) {
+    let Probe { xi, yi, x, y, r2 } = q;
     let mut k = t0;
     #[cfg(target_arch = "x86_64")]
     match simd {
         // SAFETY: Avx2 and Avx512 are chosen only where the CPU has them; the loads stay below
         // t1 <= len (the AVX-512 ones masked there).
-        Near::Avx2 => k = unsafe { near_avx2(j, xi, yi, x, y, t0, t1, r2) },
+        Near::Avx2 => k = unsafe { near_avx2(j, q, t0, t1) },
         Near::Avx512 => {
-            unsafe { near_avx512(j, xi, yi, x, y, t0, t1, r2) };
+            unsafe { near_avx512(j, q, t0, t1) };
             return;
         }
         Near::Scalar => {}
@@ -434,18 +435,9 @@ fn near(
 /// `near` over the whole groups of four from t0; returns where the scalar tail starts.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn near_avx2(
-    j: &mut Vec<u32>,
-    xi: f64,
-    yi: f64,
-    x: &[f64],
-    y: &[f64],
-    t0: usize,
-    t1: usize,
-    r2: f64,
-) -> usize {
+unsafe fn near_avx2(j: &mut Vec<u32>, q: Probe, t0: usize, t1: usize) -> usize {
     use std::arch::x86_64::*;
+    let Probe { xi, yi, x, y, r2 } = q;
     assert!(t1 <= x.len() && t1 <= y.len());
     reserve_some(j, t1.saturating_sub(t0) + LANES);
     let (vxi, vyi, vr2) = (_mm256_set1_pd(xi), _mm256_set1_pd(yi), _mm256_set1_pd(r2));
@@ -475,18 +467,9 @@ unsafe fn near_avx2(
 /// masked off (a masked load reads nothing there).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-#[allow(clippy::too_many_arguments)]
-unsafe fn near_avx512(
-    j: &mut Vec<u32>,
-    xi: f64,
-    yi: f64,
-    x: &[f64],
-    y: &[f64],
-    t0: usize,
-    t1: usize,
-    r2: f64,
-) {
+unsafe fn near_avx512(j: &mut Vec<u32>, q: Probe, t0: usize, t1: usize) {
     use std::arch::x86_64::*;
+    let Probe { xi, yi, x, y, r2 } = q;
     assert!(t1 <= x.len() && t1 <= y.len());
     reserve_some(j, t1.saturating_sub(t0) + 2 * LANES);
     let (vxi, vyi, vr2) = (_mm512_set1_pd(xi), _mm512_set1_pd(yi), _mm512_set1_pd(r2));
@@ -1149,7 +1132,14 @@ mod tests {
                     .iter()
                     .map(|&w| {
                         let mut j = vec![7u32];
-                        near(&mut j, xi, yi, &x, &y, t0, t1, r2, w);
+                        let q = Probe {
+                            xi,
+                            yi,
+                            x: &x,
+                            y: &y,
+                            r2,
+                        };
+                        near(&mut j, q, t0, t1, w);
                         j
                     })
                     .collect();
