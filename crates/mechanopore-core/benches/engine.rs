@@ -17,17 +17,33 @@ fn arg(args: &[String], name: &str) -> Option<String> {
         .and_then(|i| args.get(i + 1).cloned())
 }
 
+/// Prints `message` and exits with status 2 (a bad argument).
+fn usage(message: &str) -> ! {
+    eprintln!("{message}");
+    std::process::exit(2)
+}
+
+/// The value of option `name` as a number, if given (exits with a message if it is not one).
+fn number<T: std::str::FromStr>(args: &[String], name: &str) -> Option<T> {
+    arg(args, name).map(|v| {
+        v.parse()
+            .unwrap_or_else(|_| usage(&format!("{name}: {v:?} is not a number of the right kind")))
+    })
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
-    let threads: usize = arg(&args, "--threads").map_or(1, |v| v.parse().expect("--threads"));
-    let steps: u64 = arg(&args, "--steps").map_or(1000, |v| v.parse().expect("--steps"));
-    let lx: f64 = arg(&args, "--lx").map_or(300.0, |v| v.parse().expect("--lx"));
-    let ly: f64 = arg(&args, "--ly").map_or(40.0, |v| v.parse().expect("--ly"));
-    let skin: Option<f64> = arg(&args, "--skin").map(|v| v.parse().expect("--skin"));
+    let threads: usize = number(&args, "--threads").unwrap_or(1);
+    let steps: u64 = number(&args, "--steps").unwrap_or(1000);
+    let lx: f64 = number(&args, "--lx").unwrap_or(300.0);
+    let ly: f64 = number(&args, "--ly").unwrap_or(40.0);
+    let skin: Option<f64> = number(&args, "--skin");
     let precision = match arg(&args, "--precision").as_deref() {
         None | Some("double") => mechanopore_core::model::PairPrecision::Double,
         Some("mixed") => mechanopore_core::model::PairPrecision::Mixed,
-        Some(other) => panic!("--precision {other}: double or mixed"),
+        Some(other) => usage(&format!(
+            "--precision: {other:?} is neither double nor mixed"
+        )),
     };
     if arg(&args, "--mode").as_deref() == Some("philox") {
         philox_cost();
@@ -42,7 +58,11 @@ fn main() {
         return;
     }
     let modes: Vec<String> = match arg(&args, "--mode") {
-        Some(m) => vec![m],
+        Some(m) if ["dpd", "fdpd", "fdpd-walls"].contains(&m.as_str()) => vec![m],
+        Some(m) => usage(&format!(
+            "--mode: unknown mode {m:?}; the modes are pairs, philox, dpd, fdpd, fdpd-walls \
+                 (--checksum prints the fdpd-walls and capsule checksums)"
+        )),
         None => vec!["dpd".into(), "fdpd".into(), "fdpd-walls".into()],
     };
     for mode in modes {
@@ -58,7 +78,7 @@ fn main() {
             }
             "fdpd" => {}
             "fdpd-walls" => m.body_force = [0.06, 0.0],
-            other => panic!("unknown mode {other}"),
+            other => unreachable!("mode {other} was checked above"),
         }
         let s = common::fluid(&m, 3.0, 1);
         let n = s.len();
