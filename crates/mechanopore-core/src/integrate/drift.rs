@@ -69,6 +69,9 @@ struct Plain<'a> {
     quiet: &'a [i32],
     /// Particles per group: 8 (AVX-512) or 4 (AVX2).
     lanes: usize,
+    /// A box periodic along x and y without walls: plain is a step within the limit that
+    /// wraps along neither axis (no fluid band, no wall cells).
+    open: bool,
 }
 
 /// Drifts particles `i..i + 8` into `nx`, `ny` if all eight are the plain case of the module
@@ -91,13 +94,29 @@ unsafe fn drift8(c: &Plain, p: &StatePtrs, i: usize, nx: &mut [f64; 8], ny: &mut
     let px = _mm512_add_pd(x, ddx);
     let py = _mm512_add_pd(y, ddy);
     // a step within the limit (false for NaN), no wrap along x, inside the fluid band along y
+    // (open: no wrap along y)
+    let (y_lo, y_hi) = if c.open {
+        (_mm512_setzero_pd(), _mm512_set1_pd(c.ly))
+    } else {
+        (_mm512_set1_pd(-1.0), _mm512_set1_pd(c.ly + 1.0))
+    };
+    let y_in = if c.open {
+        _mm512_cmp_pd_mask::<_CMP_LT_OQ>(py, y_hi)
+    } else {
+        _mm512_cmp_pd_mask::<_CMP_LE_OQ>(py, y_hi)
+    };
     let ok = _mm512_cmp_pd_mask::<_CMP_LE_OQ>(d2, _mm512_set1_pd(c.max_disp2))
         & _mm512_cmp_pd_mask::<_CMP_GE_OQ>(px, _mm512_setzero_pd())
         & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(px, _mm512_set1_pd(c.lx))
-        & _mm512_cmp_pd_mask::<_CMP_GE_OQ>(py, _mm512_set1_pd(-1.0))
-        & _mm512_cmp_pd_mask::<_CMP_LE_OQ>(py, _mm512_set1_pd(c.ly + 1.0));
+        & _mm512_cmp_pd_mask::<_CMP_GE_OQ>(py, y_lo)
+        & y_in;
     if ok != 0xFF {
         return false;
+    }
+    if c.open {
+        _mm512_storeu_pd(nx.as_mut_ptr(), px);
+        _mm512_storeu_pd(ny.as_mut_ptr(), py);
+        return true;
     }
     // `Walls::cell_of`: px ≥ 0 and py ≥ −1 here, so the truncations are small and the clamps
     // are those of the scalar code
@@ -136,22 +155,33 @@ unsafe fn drift4(c: &Plain, p: &StatePtrs, i: usize, nx: &mut [f64; 8], ny: &mut
     let px = _mm256_add_pd(x, ddx);
     let py = _mm256_add_pd(y, ddy);
     // a step within the limit (false for NaN), no wrap along x, inside the fluid band along y
+    // (open: no wrap along y)
     let and = _mm256_and_pd;
+    let y_in = if c.open {
+        and(
+            _mm256_cmp_pd::<_CMP_GE_OQ>(py, _mm256_setzero_pd()),
+            _mm256_cmp_pd::<_CMP_LT_OQ>(py, _mm256_set1_pd(c.ly)),
+        )
+    } else {
+        and(
+            _mm256_cmp_pd::<_CMP_GE_OQ>(py, _mm256_set1_pd(-1.0)),
+            _mm256_cmp_pd::<_CMP_LE_OQ>(py, _mm256_set1_pd(c.ly + 1.0)),
+        )
+    };
     let ok = and(
         and(
             _mm256_cmp_pd::<_CMP_LE_OQ>(d2, _mm256_set1_pd(c.max_disp2)),
             _mm256_cmp_pd::<_CMP_GE_OQ>(px, _mm256_setzero_pd()),
         ),
-        and(
-            and(
-                _mm256_cmp_pd::<_CMP_LT_OQ>(px, _mm256_set1_pd(c.lx)),
-                _mm256_cmp_pd::<_CMP_GE_OQ>(py, _mm256_set1_pd(-1.0)),
-            ),
-            _mm256_cmp_pd::<_CMP_LE_OQ>(py, _mm256_set1_pd(c.ly + 1.0)),
-        ),
+        and(_mm256_cmp_pd::<_CMP_LT_OQ>(px, _mm256_set1_pd(c.lx)), y_in),
     );
     if _mm256_movemask_pd(ok) != 0xF {
         return false;
+    }
+    if c.open {
+        _mm256_storeu_pd(nx.as_mut_ptr(), px);
+        _mm256_storeu_pd(ny.as_mut_ptr(), py);
+        return true;
     }
     // `Walls::cell_of`, as in `drift8`
     let zero = _mm_setzero_si128();
@@ -228,7 +258,9 @@ impl Drift<'_> {
                 SimdPath::Scalar => 0,
             };
             let vector = lanes > 0 && path.supported();
-            (vector && has_walls && !periodic_y && far.is_some()).then(|| {
+            // a walled channel (its flags at hand) or a periodic box without walls
+            let open = !has_walls && periodic_y;
+            (vector && (open || (has_walls && !periodic_y && far.is_some()))).then(|| {
                 let (csx, csy, ncx, ncy) = walls.grid();
                 Plain {
                     dt,
@@ -242,6 +274,7 @@ impl Drift<'_> {
                     ncy: ncy as i32,
                     quiet: walls.quiet(),
                     lanes,
+                    open,
                 }
             })
         };
@@ -258,7 +291,7 @@ impl Drift<'_> {
             let mut scalar_until = range.start;
             while i < range.end {
                 #[cfg(target_arch = "x86_64")]
-                if let (Some(q), Some(far)) = (&plain, far) {
+                if let Some(q) = &plain {
                     let w = q.lanes;
                     if i >= scalar_until && i + w <= range.end {
                         let (mut nx8, mut ny8) = ([0.0; 8], [0.0; 8]);
@@ -279,7 +312,9 @@ impl Drift<'_> {
                                     }
                                     *p.x.at(k) = nx8[l];
                                     *p.y.at(k) = ny8[l];
-                                    *far.at(k) = 1;
+                                    if let Some(far) = far {
+                                        *far.at(k) = 1;
+                                    }
                                 }
                             }
                             i += w;
