@@ -497,6 +497,7 @@ mod tests {
         st: &mut State,
         path: SimdPath,
     ) -> Result<(u64, Vec<u8>, Vec<Candidate>)> {
+        let has_walls = !walls.quiet().is_empty() && !domain.periodic_y;
         let mut far = vec![7u8; st.len()];
         let bouncer = Bouncer::default();
         let d = Drift {
@@ -506,10 +507,10 @@ mod tests {
             step: 3,
             domain,
             walls,
-            has_walls: true,
+            has_walls,
             wall_velocity: &[[0.0, 0.0], [0.0, 0.0]],
             bouncer: &bouncer,
-            far: Some(SyncPtr(far.as_mut_ptr())),
+            far: has_walls.then_some(SyncPtr(far.as_mut_ptr())),
             path,
         };
         let mut crossings = 0;
@@ -567,6 +568,75 @@ mod tests {
                         "kick {kick}, {path:?}"
                     );
                 }
+            }
+        }
+    }
+
+    /// The same in a box periodic along x and y without walls (the vector drift's open case):
+    /// particles at both seams, steps from nothing to beyond the limit.
+    #[test]
+    fn the_vector_drift_is_the_scalar_one_in_a_periodic_box() {
+        let paths: Vec<SimdPath> = [SimdPath::Avx2, SimdPath::Avx512]
+            .into_iter()
+            .filter(|p| p.supported() && *p <= simd_path())
+            .collect();
+        let model = Model::paper_fluid(60.0, 20.0, true, Vec::new());
+        let grid = crate::neighbors::cells::Grid::new(&model);
+        let walls = Walls::new(&[], 60.0, 20.0, grid.ncx, grid.ncy, 1.0);
+        let domain = Domain::of(&model);
+        assert!(domain.periodic_y);
+        for kick in [0.0, 4.0, 40.0, 90.0] {
+            let mut rnd = crate::testing::uniform(5);
+            let mut st = State::default();
+            for k in 0..6000u32 {
+                // runs of particles at the x seam, at the y seam, and anywhere
+                let (u, w, d) = (rnd(), rnd(), 0.2 * rnd() - 0.1);
+                let (x, y) = match k % 60 {
+                    0..=11 => ((60.0 + d).rem_euclid(60.0), 20.0 * w),
+                    12..=23 => (60.0 * u, (20.0 + d).rem_euclid(20.0)),
+                    _ => (60.0 * u, 20.0 * w),
+                };
+                st.x.push(x);
+                st.y.push(y);
+                for v in [&mut st.vx, &mut st.vy] {
+                    v.push(kick * (rnd() - 0.5));
+                }
+                st.spin.push(rnd() - 0.5);
+                st.fx.push(50.0 * (rnd() - 0.5));
+                st.fy.push(50.0 * (rnd() - 0.5));
+                st.torque.push(rnd() - 0.5);
+                st.id.push(k);
+                st.kind.push(0);
+            }
+            for &path in &paths {
+                let (mut a, mut b) = (st.clone(), st.clone());
+                let ra = drift(&walls, domain, &mut a, SimdPath::Scalar);
+                let rb = drift(&walls, domain, &mut b, path);
+                match (ra, rb) {
+                    (Ok((ca, _, _)), Ok((cb, _, _))) => assert_eq!((ca, cb), (0, 0)),
+                    (Err(ea), Err(eb)) => {
+                        assert_eq!(ea, eb);
+                        assert!(kick >= 90.0, "only the largest kick blows up: {ea:?}");
+                        continue;
+                    }
+                    (ra, rb) => panic!("kick {kick}: {ra:?} against {rb:?}"),
+                }
+                for (u, v) in [(&a.x, &b.x), (&a.y, &b.y)] {
+                    assert!(
+                        u.iter().zip(v).all(|(p, q)| p.to_bits() == q.to_bits()),
+                        "kick {kick}, {path:?}"
+                    );
+                }
+                let wrapped =
+                    a.x.iter()
+                        .zip(&st.x)
+                        .filter(|(p, q)| (*p - *q).abs() > 1.0)
+                        .count();
+                if kick == 4.0 {
+                    assert!(wrapped > 0, "some particles wrap along x");
+                }
+                assert!(a.x.iter().all(|&x| (0.0..60.0).contains(&x)));
+                assert!(a.y.iter().all(|&y| (0.0..20.0).contains(&y)));
             }
         }
     }
