@@ -65,9 +65,17 @@ impl Kick {
     }
 }
 
-/// Stores the forces `w` in `st` (the torque is 0 without spin).
+/// Stores the forces `w` in `st` (the torque is 0 without spin), into the state's own arrays:
+/// new ones would leave the old ones with the allocator (24 B per particle of the process,
+/// which `mechanopore bench --sizes` saw).
 pub(crate) fn store_forces(st: &mut State, w: &Work, spin_on: bool) {
-    let (fx, fy, tq) = w.forces();
-    (st.fx, st.fy) = (fx, fy);
-    st.torque = if spin_on { tq } else { vec![0.0; st.len()] };
+    let n = w.f.len();
+    for a in [&mut st.fx, &mut st.fy, &mut st.torque] {
+        a.resize(n, 0.0);
+    }
+    for (k, s) in w.f.iter().enumerate() {
+        st.fx[k] = s.0[0];
+        st.fy[k] = s.0[1];
+        st.torque[k] = if spin_on { s.0[2] } else { 0.0 };
+    }
 }
