@@ -454,6 +454,22 @@ mod tests {
     use crate::model::Model;
     use crate::pairs::{simd_path, SimdPath};
 
+    /// Appends a particle at (x, y) with random velocities of size `kick`, spin, forces and
+    /// torque, identifier its index.
+    fn push_particle(st: &mut State, x: f64, y: f64, kick: f64, rnd: &mut impl FnMut() -> f64) {
+        st.x.push(x);
+        st.y.push(y);
+        for v in [&mut st.vx, &mut st.vy] {
+            v.push(kick * (rnd() - 0.5));
+        }
+        st.spin.push(rnd() - 0.5);
+        st.fx.push(50.0 * (rnd() - 0.5));
+        st.fy.push(50.0 * (rnd() - 0.5));
+        st.torque.push(rnd() - 0.5);
+        st.id.push(st.id.len() as u32);
+        st.kind.push(0);
+    }
+
     /// A constriction's walls and a state of particles spread over the channel, some close to
     /// the walls, to the periodic seam and to the wall cells' edges, with steps from nothing to
     /// beyond the walls.
@@ -476,17 +492,7 @@ mod tests {
             } else {
                 x
             };
-            st.x.push(x.rem_euclid(300.0));
-            st.y.push(y);
-            for v in [&mut st.vx, &mut st.vy] {
-                v.push(kick * (rnd() - 0.5));
-            }
-            st.spin.push(rnd() - 0.5);
-            st.fx.push(50.0 * (rnd() - 0.5));
-            st.fy.push(50.0 * (rnd() - 0.5));
-            st.torque.push(rnd() - 0.5);
-            st.id.push(st.len() as u32);
-            st.kind.push(0);
+            push_particle(&mut st, x.rem_euclid(300.0), y, kick, &mut rnd);
         }
         (walls, Domain::of(&model), st)
     }
@@ -596,17 +602,7 @@ mod tests {
                     12..=23 => (60.0 * u, (20.0 + d).rem_euclid(20.0)),
                     _ => (60.0 * u, 20.0 * w),
                 };
-                st.x.push(x);
-                st.y.push(y);
-                for v in [&mut st.vx, &mut st.vy] {
-                    v.push(kick * (rnd() - 0.5));
-                }
-                st.spin.push(rnd() - 0.5);
-                st.fx.push(50.0 * (rnd() - 0.5));
-                st.fy.push(50.0 * (rnd() - 0.5));
-                st.torque.push(rnd() - 0.5);
-                st.id.push(k);
-                st.kind.push(0);
+                push_particle(&mut st, x, y, kick, &mut rnd);
             }
             for &path in &paths {
                 let (mut a, mut b) = (st.clone(), st.clone());
