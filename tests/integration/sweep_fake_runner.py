@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import time
 from pathlib import Path
 from typing import Any
@@ -82,3 +83,23 @@ def metrics(run_data):
 def run_incomplete(cfg, out_dir, *, seed, progress=False, flow_cache=None):
     """Like a transit whose capsule never reaches the target (status "incomplete")."""
     return {"status": "incomplete", "warnings": ["the capsule did not reach x = 265.0"]}
+
+
+def metrics_with_sigint(run_data):
+    """`metrics`, with a SIGINT to this process in the middle (a Ctrl-C as the metrics run)."""
+    os.kill(os.getpid(), signal.SIGINT)
+    time.sleep(0.05)  # the handler, if any, runs here
+    return metrics(run_data)
+
+
+def run_then_sigint(cfg, out_dir, *, seed, progress=False, flow_cache=None):
+    """`run`, then a KeyboardInterrupt as if a Ctrl-C came right after the summary was
+    written and before the runner returned."""
+    run(cfg, out_dir, seed=seed, progress=progress, flow_cache=flow_cache)
+    raise KeyboardInterrupt
+
+
+def run_incomplete_then_sigint(cfg, out_dir, *, seed, progress=False, flow_cache=None):
+    """A KeyboardInterrupt before the run wrote its summary."""
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    raise KeyboardInterrupt

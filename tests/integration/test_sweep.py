@@ -389,6 +389,52 @@ def test_execute_run_never_raises(tmp_path):
     assert scalar_metrics(metrics) == {"rho_peak": 3.0, "shape_exit": "egg"}
 
 
+def test_a_ctrl_c_after_a_complete_run_keeps_it_complete(tmp_path):
+    """A SIGINT while a finished run's metrics are taken, or between its summary and the
+    runner's return, leaves it complete with its metrics, as its folder says (it used to be
+    recorded as interrupted: a fresh clone's test_interrupt_stops_the_study caught it)."""
+    from mechanopore.config import load_config
+
+    task = RunTask(
+        run_id="x",
+        folder=str(tmp_path / "x"),
+        seed=1,
+        config=load_config(BASE).model_dump(by_alias=True),
+        runner="sweep_fake_runner:run",
+        loader="sweep_fake_runner:load",
+        metrics="sweep_fake_runner:metrics_with_sigint",
+    )
+    during_metrics = execute_run(task)
+    assert during_metrics["status"] == "complete", during_metrics["error"]
+    assert during_metrics["metrics"]
+    after_summary = execute_run(
+        RunTask(
+            **{
+                **task.__dict__,
+                "runner": "sweep_fake_runner:run_then_sigint",
+                "metrics": "sweep_fake_runner:metrics",
+                "run_id": "y",
+                "folder": str(tmp_path / "y"),
+            }
+        )
+    )
+    assert after_summary["status"] == "complete", after_summary["error"]
+    assert after_summary["metrics"] == during_metrics["metrics"]
+    # a SIGINT before the run finished still interrupts it
+    unfinished = execute_run(
+        RunTask(
+            **{
+                **task.__dict__,
+                "runner": "sweep_fake_runner:run_incomplete_then_sigint",
+                "run_id": "z",
+                "folder": str(tmp_path / "z"),
+            }
+        )
+    )
+    assert unfinished["status"] == "interrupted"
+    assert unfinished["error"] == "interrupted (SIGINT) during the runner"
+
+
 # ------------------------------------------------------------------------ interrupt, resume
 
 _DRIVER = """

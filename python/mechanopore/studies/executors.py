@@ -41,6 +41,7 @@ from __future__ import annotations
 import contextlib
 import importlib
 import inspect
+import json
 import os
 import signal
 import socket
@@ -56,6 +57,8 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
+
+from mechanopore.io.layout import RunFolder
 
 __all__ = [
     "CLUSTER_KINDS",
@@ -223,6 +226,58 @@ def _interruptible() -> Iterator[None]:
             signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+@contextlib.contextmanager
+def _sigint_ignored() -> Iterator[None]:
+    """Ignore SIGINT in the main thread for the duration (elsewhere nothing changes)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def _summary_complete(folder: Path) -> bool:
+    """Whether the run folder's ``summary.json`` says ``"status": "complete"``."""
+    try:
+        return json.loads(RunFolder(folder).summary.read_text()).get("status") == "complete"
+    except (OSError, ValueError, AttributeError):
+        return False
+
+
+def _take_metrics(task: RunTask, folder: Path, outcome: dict[str, Any], stage: list[str]) -> None:
+    """Loader and metrics of a complete run into ``outcome`` (then ``complete``), SIGINT ignored
+    meanwhile: the run is complete on disk, and a Ctrl-C that arrived here used to record it as
+    interrupted, against its folder. ``stage[0]`` names the stage running."""
+    with _sigint_ignored():
+        stage[0] = "loader"
+        run: Any = folder
+        if task.loader:
+            run = resolve_callable(task.loader)(folder)
+        stage[0] = "metrics"
+        values = resolve_callable(task.metrics)(run)
+        if not isinstance(values, Mapping):
+            raise TypeError(f"{task.metrics} returned {type(values).__name__}, expected a dict")
+        outcome["metrics"] = scalar_metrics(values)
+        outcome["status"] = "complete"
+
+
+def _interrupted(task: RunTask, folder: Path, outcome: dict[str, Any], stage: list[str]) -> None:
+    """The outcome of a SIGINT during ``stage[0]``: complete if the run had already finished
+    (its ``summary.json`` says so: the signal came between the runner's return and the metrics,
+    which are then taken), else interrupted (the folder resumes)."""
+    if outcome["status"] == "complete":
+        return
+    if stage[0] == "runner" and _summary_complete(folder):
+        with contextlib.suppress(Exception):
+            _take_metrics(task, folder, outcome, stage)
+            return
+    outcome["status"] = "interrupted"
+    outcome["error"] = f"interrupted (SIGINT) during the {stage[0]}"
+
+
 def execute_run(task: RunTask) -> dict[str, Any]:
     """Run one task: runner, then loader and metrics. Never raises.
 
@@ -245,7 +300,7 @@ def execute_run(task: RunTask) -> dict[str, Any]:
         "pid": os.getpid(),
     }
     folder = Path(task.folder)
-    stage = "setup"
+    stage = ["setup"]
     try:
         with _interruptible():
             try:
@@ -253,7 +308,7 @@ def execute_run(task: RunTask) -> dict[str, Any]:
                 from mechanopore.config import parse_config
 
                 cfg = parse_config(task.config)
-                stage = "runner"
+                stage[0] = "runner"
                 runner = resolve_callable(task.runner)
                 flow_cache = Path(task.flow_cache) if task.flow_cache else None
                 kwargs = _accepted(runner, progress=False, flow_cache=flow_cache)
@@ -272,30 +327,17 @@ def execute_run(task: RunTask) -> dict[str, Any]:
                         detail or f"runner returned status {status!r} (expected 'complete')"
                     )[:ERROR_CHARS]
                 else:
-                    stage = "loader"
-                    run: Any = folder
-                    if task.loader:
-                        run = resolve_callable(task.loader)(folder)
-                    stage = "metrics"
-                    values = resolve_callable(task.metrics)(run)
-                    if not isinstance(values, Mapping):
-                        raise TypeError(
-                            f"{task.metrics} returned {type(values).__name__}, expected a dict"
-                        )
-                    outcome["metrics"] = scalar_metrics(values)
-                    outcome["status"] = "complete"
+                    _take_metrics(task, folder, outcome, stage)
             except KeyboardInterrupt:
-                outcome["status"] = "interrupted"
-                outcome["error"] = f"interrupted (SIGINT) during the {stage}"
+                _interrupted(task, folder, outcome, stage)
     except KeyboardInterrupt:  # a second SIGINT between the inner handler and the restore
-        outcome["status"] = "interrupted"
-        outcome["error"] = f"interrupted (SIGINT) during the {stage}"
+        _interrupted(task, folder, outcome, stage)
     except Exception as exc:
-        outcome["error"] = f"{stage} failed: {_describe(exc)}"
+        outcome["error"] = f"{stage[0]} failed: {_describe(exc)}"
         with contextlib.suppress(OSError):
             folder.mkdir(parents=True, exist_ok=True)
             (folder / ERROR_FILE).write_text(
-                f"{task.run_id}: {stage} failed\n\n{traceback.format_exc()}", encoding="utf-8"
+                f"{task.run_id}: {stage[0]} failed\n\n{traceback.format_exc()}", encoding="utf-8"
             )
     outcome["wall_time_s"] = time.perf_counter() - t0
     outcome["finished_at"] = datetime.now(UTC).isoformat(timespec="seconds")
