@@ -358,18 +358,23 @@ def test_failing_run_is_recorded_and_the_rest_complete(tmp_path):
     assert len(calls(out, run_id(8, 1))) == 1 and len(calls(out, run_id(12, 1))) == 2
 
 
-def test_execute_run_never_raises(tmp_path):
+def _fake_task(tmp_path, metrics: str) -> RunTask:
+    """A task of the fake runner in ``tmp_path/x`` whose metrics function is ``metrics``."""
     from mechanopore.config import load_config
 
-    task = RunTask(
+    return RunTask(
         run_id="x",
         folder=str(tmp_path / "x"),
         seed=1,
         config=load_config(BASE).model_dump(by_alias=True),
         runner="sweep_fake_runner:run",
         loader="sweep_fake_runner:load",
-        metrics="sweep_fake_runner:no_such_function",
+        metrics=f"sweep_fake_runner:{metrics}",
     )
+
+
+def test_execute_run_never_raises(tmp_path):
+    task = _fake_task(tmp_path, "no_such_function")
     outcome = execute_run(task)
     assert outcome["status"] == "failed"
     assert outcome["error"].startswith("metrics failed: ValueError: module 'sweep_fake_runner'")
@@ -393,17 +398,7 @@ def test_a_ctrl_c_after_a_complete_run_keeps_it_complete(tmp_path):
     """A SIGINT while a finished run's metrics are taken, or between its summary and the
     runner's return, leaves it complete with its metrics, as its folder says (it used to be
     recorded as interrupted: a fresh clone's test_interrupt_stops_the_study caught it)."""
-    from mechanopore.config import load_config
-
-    task = RunTask(
-        run_id="x",
-        folder=str(tmp_path / "x"),
-        seed=1,
-        config=load_config(BASE).model_dump(by_alias=True),
-        runner="sweep_fake_runner:run",
-        loader="sweep_fake_runner:load",
-        metrics="sweep_fake_runner:metrics_with_sigint",
-    )
+    task = _fake_task(tmp_path, "metrics_with_sigint")
     during_metrics = execute_run(task)
     assert during_metrics["status"] == "complete", during_metrics["error"]
     assert during_metrics["metrics"]
