@@ -279,7 +279,7 @@ impl VerletList {
         y: &[f64],
         simd: bool,
     ) {
-        let simd = if !simd {
+        let way = if !simd {
             Near::Scalar
         } else {
             match pairs::simd_path() {
@@ -340,11 +340,11 @@ impl VerletList {
                 for i in s0..s1 {
                     let first = j.len();
                     let at = |xi, yi| Probe { xi, yi, x, y, r2 };
-                    near(j, at(x[i], y[i]), i + 1, s1, simd);
+                    near(j, at(x[i], y[i]), i + 1, s1, way);
                     for (ncx, ncy, sx, sy) in stencil.into_iter().flatten() {
                         let n = ncx * g.ncy + ncy;
                         let (t0, t1) = (cs[n] as usize, cs[n + 1] as usize);
-                        near(j, at(x[i] - sx, y[i] - sy), t0, t1, simd);
+                        near(j, at(x[i] - sx, y[i] - sy), t0, t1, way);
                     }
                     // one or more whole groups of four: i itself fills the last one (a pair at
                     // r² = 0, which every scan rejects), so that the AVX2 scan runs over the
@@ -408,11 +408,11 @@ struct Probe<'a> {
 /// Appends to `j` every neighbour k of `q` in [t0, t1), in k order; the vector ways use the
 /// same IEEE operations per candidate.
 #[inline(always)]
-fn near(j: &mut Vec<u32>, q: Probe, t0: usize, t1: usize, simd: Near) {
+fn near(j: &mut Vec<u32>, q: Probe, t0: usize, t1: usize, way: Near) {
     let Probe { xi, yi, x, y, r2 } = q;
     let mut k = t0;
     #[cfg(target_arch = "x86_64")]
-    match simd {
+    match way {
         // SAFETY: Avx2 and Avx512 are chosen only where the CPU has them; the loads stay below
         // t1 <= len (the AVX-512 ones masked there).
         Near::Avx2 => k = unsafe { near_avx2(j, q, t0, t1) },
@@ -422,7 +422,7 @@ fn near(j: &mut Vec<u32>, q: Probe, t0: usize, t1: usize, simd: Near) {
         }
         Near::Scalar => {}
     }
-    let _ = simd;
+    let _ = way;
     reserve_some(j, t1.saturating_sub(k));
     for k in k..t1 {
         let (dx, dy) = (xi - x[k], yi - y[k]);
