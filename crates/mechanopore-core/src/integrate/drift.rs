@@ -525,15 +525,20 @@ mod tests {
         Ok((crossings, far, c))
     }
 
+    /// The vector paths this CPU has and the environment allows.
+    fn vector_paths() -> Vec<SimdPath> {
+        [SimdPath::Avx2, SimdPath::Avx512]
+            .into_iter()
+            .filter(|p| p.supported() && *p <= simd_path())
+            .collect()
+    }
+
     /// The vector path changes no bit: positions, reversed velocities, forces and spins of the
     /// particles that crossed a wall, the far flags, the crossing count and the error of a
     /// step beyond the limit are those of the scalar code, on every vector path the CPU has.
     #[test]
     fn the_vector_drift_is_the_scalar_one() {
-        let paths: Vec<SimdPath> = [SimdPath::Avx2, SimdPath::Avx512]
-            .into_iter()
-            .filter(|p| p.supported() && *p <= simd_path())
-            .collect();
+        let paths = vector_paths();
         if paths.is_empty() {
             eprintln!("no vector path on this CPU (or forced scalar): nothing to compare");
         }
@@ -582,10 +587,7 @@ mod tests {
     /// particles at both seams, steps from nothing to beyond the limit.
     #[test]
     fn the_vector_drift_is_the_scalar_one_in_a_periodic_box() {
-        let paths: Vec<SimdPath> = [SimdPath::Avx2, SimdPath::Avx512]
-            .into_iter()
-            .filter(|p| p.supported() && *p <= simd_path())
-            .collect();
+        let paths = vector_paths();
         let model = Model::paper_fluid(60.0, 20.0, true, Vec::new());
         let grid = crate::neighbors::cells::Grid::new(&model);
         let walls = Walls::new(&[], 60.0, 20.0, grid.ncx, grid.ncy, 1.0);
