@@ -8,6 +8,9 @@
 //! |r_i − r_j| < r_list (through the stencil's periodic shift) is listed, in that order; then
 //! i itself fills its last group of four (at least one group per particle: a pair at r² = 0,
 //! which every scan rejects). The positions of the rebuild are kept in `State::x_ref`, `y_ref`.
+//! Stencil cells next to each other in the cell order and seen through the same shift are one
+//! run of indices, so they are tested as one (`VerletList::spans`: in the bulk two runs per
+//! particle, not five); the list is the same, in the same order.
 //!
 //! **Rule.** Let d_i be particle i's displacement since the last rebuild (minimum image) and s
 //! any vector common to all particles. The list is rebuilt when some |d_i − s| exceeds skin/2 —
@@ -269,7 +272,7 @@ impl VerletList {
     }
 
     /// Refills `list` with the list of the particles in cell columns [c0, c1) (positions of
-    /// the rebuild).
+    /// the rebuild), with the candidate test the CPU allows (`simd`).
     fn list_strip(
         &self,
         list: &mut StripList,
@@ -279,18 +282,65 @@ impl VerletList {
         y: &[f64],
         simd: bool,
     ) {
-        let way = if !simd {
-            Near::Scalar
-        } else {
+        #[cfg(target_arch = "x86_64")]
+        if simd {
             match pairs::simd_path() {
-                pairs::SimdPath::Avx512 => Near::Avx512,
-                pairs::SimdPath::Avx2 => Near::Avx2,
-                pairs::SimdPath::Scalar => Near::Scalar,
+                // SAFETY: the paths are chosen only where the CPU has their features.
+                pairs::SimdPath::Avx512 => {
+                    return unsafe { self.list_strip_avx512(list, c0, c1, x, y) }
+                }
+                pairs::SimdPath::Avx2 => {
+                    return unsafe { self.list_strip_avx2(list, c0, c1, x, y) }
+                }
+                pairs::SimdPath::Scalar => {}
             }
-        };
+        }
+        let _ = simd;
+        self.list_strip_with(list, c0, c1, x, y, Near::Scalar)
+    }
+
+    /// `list_strip_with` compiled for AVX-512, so that the candidate test inlines into it.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    unsafe fn list_strip_avx512(
+        &self,
+        list: &mut StripList,
+        c0: usize,
+        c1: usize,
+        x: &[f64],
+        y: &[f64],
+    ) {
+        self.list_strip_with(list, c0, c1, x, y, Near::Avx512)
+    }
+
+    /// `list_strip_with` compiled for AVX2.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn list_strip_avx2(
+        &self,
+        list: &mut StripList,
+        c0: usize,
+        c1: usize,
+        x: &[f64],
+        y: &[f64],
+    ) {
+        self.list_strip_with(list, c0, c1, x, y, Near::Avx2)
+    }
+
+    /// The list of the strip of cell columns [c0, c1): for each particle i, the candidates of
+    /// its cell's `spans` (its own cell from i + 1 first), then i itself to fill its last group.
+    #[inline(always)]
+    fn list_strip_with(
+        &self,
+        list: &mut StripList,
+        c0: usize,
+        c1: usize,
+        x: &[f64],
+        y: &[f64],
+        way: Near,
+    ) {
         let g = self.cells.grid;
         let cs = &self.cells.cell_start;
-        let (box_x, box_y, periodic_y) = (self.domain.lx, self.domain.ly, self.domain.periodic_y);
         let r2 = self.r_list * self.r_list;
         let (i0, i1) = (cs[c0 * g.ncy] as usize, cs[c1 * g.ncy] as usize);
         let StripList {
@@ -306,45 +356,26 @@ impl VerletList {
         // r_grid + skin); grown by at most an eighth at a time (`reserve_some`)
         j.reserve_exact(8 * (i1 - i0) + PAD);
         for cx in c0..c1 {
-            let (cxn, sxn) = if cx + 1 == g.ncx {
-                (0, box_x)
-            } else {
-                (cx + 1, 0.0)
-            };
             for cy in 0..g.ncy {
                 let c = cx * g.ncy + cy;
                 let (s0, s1) = (cs[c] as usize, cs[c + 1] as usize);
                 if s0 == s1 {
                     continue;
                 }
-                let up = if cy + 1 < g.ncy {
-                    Some((cy + 1, 0.0))
-                } else if periodic_y {
-                    Some((0, box_y))
-                } else {
-                    None
-                };
-                let down = if cy > 0 {
-                    Some((cy - 1, 0.0))
-                } else if periodic_y {
-                    Some((g.ncy - 1, -box_y))
-                } else {
-                    None
-                };
-                let stencil = [
-                    up.map(|(y, sy)| (cx, y, 0.0, sy)),
-                    down.map(|(y, sy)| (cxn, y, sxn, sy)),
-                    Some((cxn, cy, sxn, 0.0)),
-                    up.map(|(y, sy)| (cxn, y, sxn, sy)),
-                ];
+                let (spans, ns) = self.spans(cx, cy);
                 for i in s0..s1 {
                     let first = j.len();
-                    let at = |xi, yi| Probe { xi, yi, x, y, r2 };
-                    near(j, at(x[i], y[i]), i + 1, s1, way);
-                    for (ncx, ncy, sx, sy) in stencil.into_iter().flatten() {
-                        let n = ncx * g.ncy + ncy;
-                        let (t0, t1) = (cs[n] as usize, cs[n + 1] as usize);
-                        near(j, at(x[i] - sx, y[i] - sy), t0, t1, way);
+                    for (k, s) in spans[..ns].iter().enumerate() {
+                        // the first span starts with i's own cell: from i + 1
+                        let t0 = if k == 0 { i + 1 } else { s.t0 };
+                        let q = Probe {
+                            xi: x[i] - s.sx,
+                            yi: y[i] - s.sy,
+                            x,
+                            y,
+                            r2,
+                        };
+                        near(j, q, t0, s.t1, way);
                     }
                     // one or more whole groups of four: i itself fills the last one (a pair at
                     // r² = 0, which every scan rejects), so that the AVX2 scan runs over the
@@ -372,6 +403,85 @@ impl VerletList {
             j.shrink_to(j.len() + j.len() / 8);
         }
     }
+
+    /// The candidates of the particles of cell (cx, cy), as runs of particle indices each seen
+    /// through one periodic shift, in the order of the half stencil (module docs): the cell
+    /// itself, (cx, cy+1), (cx+1, cy−1), (cx+1, cy), (cx+1, cy+1). Neighbouring cells of one
+    /// shift are neighbouring index ranges in the x-major order, and a run [a, b) followed by
+    /// [b, c) is the run [a, c) in the same order, so such cells are joined: in the bulk a
+    /// particle's candidates are two runs (its column from itself up, the next column's three
+    /// cells) instead of five, and the list is the same.
+    #[inline(always)]
+    fn spans(&self, cx: usize, cy: usize) -> ([Span; 5], usize) {
+        let g = self.cells.grid;
+        let cs = &self.cells.cell_start;
+        let (box_x, box_y) = (self.domain.lx, self.domain.ly);
+        let periodic_y = self.domain.periodic_y;
+        let (cxn, sxn) = if cx + 1 == g.ncx {
+            (0, box_x)
+        } else {
+            (cx + 1, 0.0)
+        };
+        let up = if cy + 1 < g.ncy {
+            Some((cy + 1, 0.0))
+        } else if periodic_y {
+            Some((0, box_y))
+        } else {
+            None
+        };
+        let down = if cy > 0 {
+            Some((cy - 1, 0.0))
+        } else if periodic_y {
+            Some((g.ncy - 1, -box_y))
+        } else {
+            None
+        };
+        let stencil = [
+            Some((cx, cy, 0.0, 0.0)),
+            up.map(|(y, sy)| (cx, y, 0.0, sy)),
+            down.map(|(y, sy)| (cxn, y, sxn, sy)),
+            Some((cxn, cy, sxn, 0.0)),
+            up.map(|(y, sy)| (cxn, y, sxn, sy)),
+        ];
+        let none = Span {
+            t0: 0,
+            t1: 0,
+            sx: 0.0,
+            sy: 0.0,
+        };
+        let (mut out, mut n) = ([none; 5], 0);
+        for (k, (ncx, ncy, sx, sy)) in stencil.into_iter().flatten().enumerate() {
+            let c = ncx * g.ncy + ncy;
+            let s = Span {
+                t0: cs[c] as usize,
+                t1: cs[c + 1] as usize,
+                sx,
+                sy,
+            };
+            // the own cell stays, even when i is its last particle (its run then starts at
+            // its end); an empty neighbour cell adds nothing
+            if k > 0 && s.t0 == s.t1 {
+                continue;
+            }
+            match out[..n].last_mut() {
+                Some(p) if p.t1 == s.t0 && p.sx == s.sx && p.sy == s.sy => p.t1 = s.t1,
+                _ => {
+                    out[n] = s;
+                    n += 1;
+                }
+            }
+        }
+        (out, n)
+    }
+}
+
+/// A run [t0, t1) of candidate particle indices, seen through the periodic shift (sx, sy).
+#[derive(Clone, Copy)]
+struct Span {
+    t0: usize,
+    t1: usize,
+    sx: f64,
+    sy: f64,
 }
 
 /// Makes room for `more` entries of `j`, growing its buffer by at least an eighth of its
@@ -1151,6 +1261,141 @@ mod tests {
         }
         assert!(checked > 1000, "{checked} listed");
         eprintln!("{} ways, {checked} entries", ways.len());
+    }
+
+    /// The candidates of particle i of cell (cx, cy) the plain way: its own cell from i + 1,
+    /// then the four stencil cells one by one (module docs), one at a time.
+    fn reference_candidates(list: &VerletList, x: &[f64], y: &[f64], i: usize) -> Vec<u32> {
+        let g = list.cells.grid;
+        let cs = &list.cells.cell_start;
+        let d = list.domain;
+        let c = cs.partition_point(|&s| s as usize <= i) - 1;
+        let (cx, cy) = (c / g.ncy, c % g.ncy);
+        let (cxn, sxn) = if cx + 1 == g.ncx {
+            (0, d.lx)
+        } else {
+            (cx + 1, 0.0)
+        };
+        let up = match (cy + 1 < g.ncy, d.periodic_y) {
+            (true, _) => Some((cy + 1, 0.0)),
+            (false, true) => Some((0, d.ly)),
+            _ => None,
+        };
+        let down = match (cy > 0, d.periodic_y) {
+            (true, _) => Some((cy - 1, 0.0)),
+            (false, true) => Some((g.ncy - 1, -d.ly)),
+            _ => None,
+        };
+        let cells = [
+            up.map(|(y, sy)| (cx, y, 0.0, sy)),
+            down.map(|(y, sy)| (cxn, y, sxn, sy)),
+            Some((cxn, cy, sxn, 0.0)),
+            up.map(|(y, sy)| (cxn, y, sxn, sy)),
+        ];
+        let r2 = list.r_list * list.r_list;
+        let mut j = Vec::new();
+        let at = |sx: f64, sy: f64| Probe {
+            xi: x[i] - sx,
+            yi: y[i] - sy,
+            x,
+            y,
+            r2,
+        };
+        near(
+            &mut j,
+            at(0.0, 0.0),
+            i + 1,
+            cs[c + 1] as usize,
+            Near::Scalar,
+        );
+        for (ncx, ncy, sx, sy) in cells.into_iter().flatten() {
+            let n = ncx * g.ncy + ncy;
+            near(
+                &mut j,
+                at(sx, sy),
+                cs[n] as usize,
+                cs[n + 1] as usize,
+                Near::Scalar,
+            );
+        }
+        j
+    }
+
+    /// The rebuild, which joins neighbouring cells into runs and tests them with the CPU's
+    /// vector way, lists each particle's candidates as the plain five-cell walk does, in the
+    /// same order: periodic and walled boxes, boxes of three cells a side, sparse boxes, and
+    /// one whose empty cells bring runs of different periodic shifts next to each other.
+    #[test]
+    fn the_joined_runs_list_what_the_five_cells_do() {
+        let mut checked = 0;
+        // (lx, ly, periodic in y, positions)
+        type Box2 = (f64, f64, bool, Vec<(f64, f64)>);
+        let mut boxes: Vec<Box2> = Vec::new();
+        for (lx, ly, periodic_y, n) in [
+            (24.0, 12.0, true, 864),
+            (24.0, 12.0, false, 864),
+            (4.0, 4.0, true, 48),
+            (4.5, 3.9, false, 30),
+            (30.0, 9.0, true, 60),
+            (30.0, 9.0, true, 12),
+        ] {
+            let mut rnd = crate::testing::uniform(5 + n as u64);
+            let p = (0..n).map(|_| (lx * rnd(), ly * rnd())).collect();
+            boxes.push((lx, ly, periodic_y, p));
+        }
+        // three cells a side, (0, 2), (1, 0) and (1, 1) empty: the run of cell (0, 0) and its
+        // upper neighbour ends where cell (1, 2), seen through the shift −ly, begins, and the
+        // particle at (1.4, 3.95) is a neighbour of the one at (1.3, 0.05) only through it
+        boxes.push((
+            4.0,
+            4.0,
+            true,
+            vec![(1.3, 0.05), (0.5, 2.0), (1.4, 3.95), (3.0, 2.0)],
+        ));
+        for (lx, ly, periodic_y, p) in boxes {
+            let model = Model::paper_fluid(lx, ly, periodic_y, Vec::new());
+            let mut st = State::default();
+            for (k, &(x, y)) in p.iter().enumerate() {
+                st.x.push(x);
+                st.y.push(y);
+                for v in [&mut st.vx, &mut st.vy, &mut st.spin] {
+                    v.push(0.0);
+                }
+                for v in [&mut st.fx, &mut st.fy, &mut st.torque] {
+                    v.push(0.0);
+                }
+                st.id.push(k as u32);
+                st.kind.push(0);
+            }
+            for simd in [false, true] {
+                let pool = Pool::new(1).unwrap();
+                let mut list = VerletList::new(&model);
+                let mut s = st.clone();
+                let mut order = vec![0; s.len()];
+                list.rebuild(&pool, 1, &mut s, false, simd, &mut Vec::new(), &mut order);
+                for l in list.strips.iter().filter(|l| l.i1 > l.i0) {
+                    let mut g = 0;
+                    for i in l.i0..l.i1 {
+                        let want = reference_candidates(&list, &s.x, &s.y, i);
+                        // i's groups: up to and including its marked last one
+                        let mut got = Vec::new();
+                        loop {
+                            got.extend_from_slice(&l.j[LANES * g..LANES * (g + 1)]);
+                            g += 1;
+                            if l.last[(g - 1) / 64] >> ((g - 1) % 64) & 1 == 1 {
+                                break;
+                            }
+                        }
+                        while got.last() == Some(&(i as u32)) {
+                            got.pop();
+                        }
+                        assert_eq!(got, want, "{lx} x {ly} periodic {periodic_y}, i = {i}");
+                        checked += want.len();
+                    }
+                }
+            }
+        }
+        assert!(checked > 10_000, "{checked} listed");
     }
 
     /// Every strip's list: whole groups of four, each particle's last group marked, and the
