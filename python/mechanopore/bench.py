@@ -21,6 +21,7 @@ the ratio is taken on the same machine state. Timings are noisy (±5–10 %): co
 
 from __future__ import annotations
 
+import ctypes
 import os
 import re
 import subprocess
@@ -70,6 +71,21 @@ def _rss_bytes() -> int:
     return 0
 
 
+def _release_freed() -> bool:
+    """Asks the C allocator to hand the memory freed so far back to the system (glibc's
+    ``malloc_trim``); False where the C library has none. glibc keeps freed blocks of numpy's
+    temporaries (a state's arrays, 82 B per particle at N = 10⁶) for reuse, so the RSS growth
+    over an engine's construction depends on what the process freed before and how the
+    allocator moved its thresholds; after the release it is the memory the engine holds."""
+    try:
+        trim = ctypes.CDLL(None).malloc_trim
+    except (OSError, AttributeError):
+        return False
+    trim.argtypes = [ctypes.c_size_t]
+    trim(0)
+    return True
+
+
 def time_engine(
     case: str,
     threads: int,
@@ -80,11 +96,16 @@ def time_engine(
 ) -> dict[str, Any]:
     """ns per particle-step of one case, the pair kernel in ``precision``."""
     cfg = _config(case, lx, ly, precision)
+    released = _release_freed()
     rss0 = _rss_bytes()
-    e = make_engine(cfg.engine_model(1), initial_state(cfg, seed=1), threads=threads)
+    state = initial_state(cfg, seed=1)
+    e = make_engine(cfg.engine_model(1), state, threads=threads)
+    del state
     soft_start(e, cfg.integrator.dt, 0.1, 300)
     run_steps(e, 200, "warm-up")
-    rss = _rss_bytes() - rss0
+    kept = rss = _rss_bytes() - rss0
+    if released and _release_freed():
+        rss = _rss_bytes() - rss0
     t0 = time.perf_counter()
     e.run(steps)
     secs = time.perf_counter() - t0
@@ -99,8 +120,11 @@ def time_engine(
         "seconds": secs,
         "ns_per_particle_step": secs * 1e9 / (n * steps),
         "kin_x": th["kin_x"],
-        # growth of this process's RSS (with what the allocator keeps of the construction)
+        # growth of this process's RSS once the allocator has handed back what was freed
+        # (`_release_freed`; where it cannot, the growth as it is): the engine's memory
         "bytes_per_particle": rss / n,
+        # the growth before that release (with the freed temporaries the allocator kept)
+        "kept_bytes_per_particle": kept / n,
         # the engine's own buffers (their capacities)
         "buffer_bytes_per_particle": sum(b for _, b in e.heap_bytes()) / n,
     }
@@ -290,6 +314,7 @@ def run_bench(
                 f"scaling N={r['N']} threads={threads[0]} "
                 f"ns_per_particle_step={r['ns_per_particle_step']:.1f} "
                 f"bytes_per_particle={r['bytes_per_particle']:.0f} "
+                f"kept_bytes_per_particle={r['kept_bytes_per_particle']:.0f} "
                 f"buffer_bytes_per_particle={r['buffer_bytes_per_particle']:.0f}"
             )
     for line in target_lines(rows, capsule_rows, size_rows):
@@ -355,11 +380,17 @@ def target_lines(
     if size_rows:
         big = max(size_rows, key=lambda r: r["N"])
         got = big["bytes_per_particle"]
-        buffers = big.get("buffer_bytes_per_particle")
+        besides = []
+        if "kept_bytes_per_particle" in big:
+            kept = big["kept_bytes_per_particle"]
+            besides.append(f"; {kept:.0f} B before the allocator handed back freed memory")
+        if big.get("buffer_bytes_per_particle"):
+            besides.append(f"; the engine's buffers {big['buffer_bytes_per_particle']:.0f} B")
         out.append(
             f"target <= {MEMORY_TARGET_B:g} B per particle at N = {big['N']}: {got:.0f} B, "
             f"{verdict(got <= MEMORY_TARGET_B)}"
-            # the RSS growth is judged; the engine's own buffers are said beside it
-            + (f" (RSS growth; the engine's buffers {buffers:.0f} B)" if buffers else "")
+            # the RSS growth after the allocator's release is judged; the growth before it
+            # and the engine's own buffers are said beside it
+            + (f" (RSS growth{''.join(besides)})" if besides else "")
         )
     return out

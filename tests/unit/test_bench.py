@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import ctypes
+import sys
+
+import pytest
+
 
 def test_bench_says_when_lammps_is_missing(monkeypatch, tmp_path):
     """Without a LAMMPS runner the bench says so on screen instead of dropping the ratio."""
@@ -42,6 +47,12 @@ def test_targets_are_judged_from_the_measured_rows():
     assert (
         "target <= 200 B per particle at N = 997500: 184 B, met "
         "(RSS growth; the engine's buffers 181 B)"
+    ) in target_lines(rows, caps, sizes)
+    # and the growth before the allocator handed back what the construction freed
+    sizes[-1]["kept_bytes_per_particle"] = 233.0
+    assert (
+        "target <= 200 B per particle at N = 997500: 184 B, met (RSS growth; 233 B before the "
+        "allocator handed back freed memory; the engine's buffers 181 B)"
     ) in target_lines(rows, caps, sizes)
     # nothing is said of what was not measured (no LAMMPS row for fdpd-walls, one thread count)
     assert not any("fdpd-walls >= 5x" in line or "fdpd-walls 2 threads" in line for line in lines)
@@ -148,3 +159,32 @@ def test_lammps_binary_follows_the_runners_folder_rule(monkeypatch, tmp_path):
     other.write_text("")
     assert bench.lammps_binary() == other
     assert bench.lammps_env(other)["LD_LIBRARY_PATH"] == "/elsewhere"
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc/self/status")
+def test_release_freed_hands_back_what_the_allocator_kept():
+    """Blocks freed below a live one stay resident until ``_release_freed`` (glibc's
+    ``malloc_trim``) hands them back: 48 MB freed must come off the RSS, within 8 MB."""
+    from mechanopore.bench import _release_freed, _rss_bytes
+
+    libc = ctypes.CDLL(None)
+    if not hasattr(libc, "malloc_trim"):
+        pytest.skip("the C library has no malloc_trim")
+    libc.malloc.restype = ctypes.c_void_p
+    libc.malloc.argtypes = [ctypes.c_size_t]
+    libc.free.argtypes = [ctypes.c_void_p]
+    size, count = 96 * 1024, 512  # below the allocator's mmap threshold: from its heap
+    blocks = [libc.malloc(size) for _ in range(count)]
+    for b in blocks:
+        ctypes.memset(b, 1, size)
+    keep = libc.malloc(size)  # a live block above them, so that the heap's top is not trimmed
+    before = _rss_bytes()
+    for b in blocks:
+        libc.free(b)
+    kept = _rss_bytes()
+    assert _release_freed()
+    after = _rss_bytes()
+    libc.free(keep)
+    freed = size * count
+    assert before - kept < freed / 2, "the allocator handed the blocks back by itself"
+    assert abs((kept - after) - freed) < 8 * 2**20, (before, kept, after)
