@@ -13,8 +13,12 @@
 //! fluid band along y, in a cell with no candidate segment that is not solid (`Walls::quiet`). For those the scalar code
 //! crosses no wall, wraps nothing and raises no error, so the result is the same IEEE operations
 //! (Δt v + ½ Δt² F/m as two products and a sum, no FMA; the cell by a correctly rounded division
-//! and truncation), the flag far = 1, and the same bounce-back candidates in index order. Any
-//! other group goes through the scalar code, particle by particle.
+//! and truncation), the flag far = 1, and the same bounce-back candidates in index order. The
+//! group's lanes that are not the plain case (a particle near a wall, one that wraps or steps
+//! too far) then go through the scalar code, in index order, each on its own data (a lane's
+//! scalar step touches only its particle), so a wall-side particle no longer sends its seven
+//! neighbours in the group to the scalar code too. A group all plain, with no membrane to
+//! bounce off, is stored at once.
 
 use super::StatePtrs;
 use crate::domain::Domain;
@@ -82,7 +86,7 @@ struct Plain<'a> {
 /// task writes these indices.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn drift8(c: &Plain, p: &StatePtrs, i: usize, nx: &mut [f64; 8], ny: &mut [f64; 8]) -> bool {
+unsafe fn drift8(c: &Plain, p: &StatePtrs, i: usize, nx: &mut [f64; 8], ny: &mut [f64; 8]) -> u8 {
     use std::arch::x86_64::*;
     let ld = |a: SyncPtr<f64>| _mm512_loadu_pd(a.at(i));
     let (x, y, vx, vy, fx, fy) = (ld(p.x), ld(p.y), ld(p.vx), ld(p.vy), ld(p.fx), ld(p.fy));
@@ -110,16 +114,14 @@ unsafe fn drift8(c: &Plain, p: &StatePtrs, i: usize, nx: &mut [f64; 8], ny: &mut
         & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(px, _mm512_set1_pd(c.lx))
         & _mm512_cmp_pd_mask::<_CMP_GE_OQ>(py, y_lo)
         & y_in;
-    if ok != 0xFF {
-        return false;
+    _mm512_storeu_pd(nx.as_mut_ptr(), px);
+    _mm512_storeu_pd(ny.as_mut_ptr(), py);
+    if c.open || ok == 0 {
+        return ok;
     }
-    if c.open {
-        _mm512_storeu_pd(nx.as_mut_ptr(), px);
-        _mm512_storeu_pd(ny.as_mut_ptr(), py);
-        return true;
-    }
-    // `Walls::cell_of`: px ≥ 0 and py ≥ −1 here, so the truncations are small and the clamps
-    // are those of the scalar code
+    // `Walls::cell_of`: in the lanes that passed, px ≥ 0 and py ≥ −1, so the truncations are
+    // small and the clamps are those of the scalar code (in the others the clamps keep the
+    // gather inside the grid, and the lane is not plain whatever it reads)
     let zero = _mm256_setzero_si256();
     let cx = _mm512_cvttpd_epi32(_mm512_div_pd(px, _mm512_set1_pd(c.csx)));
     let cy = _mm512_cvttpd_epi32(_mm512_div_pd(py, _mm512_set1_pd(c.csy)));
@@ -128,12 +130,7 @@ unsafe fn drift8(c: &Plain, p: &StatePtrs, i: usize, nx: &mut [f64; 8], ny: &mut
     let cell = _mm256_add_epi32(_mm256_mullo_epi32(cx, _mm256_set1_epi32(c.ncy)), cy);
     // SAFETY: every cell index is clamped into the grid, which `quiet` covers.
     let q = _mm256_i32gather_epi32::<4>(c.quiet.as_ptr(), cell);
-    if _mm256_movemask_epi8(_mm256_cmpeq_epi32(q, zero)) != 0 {
-        return false;
-    }
-    _mm512_storeu_pd(nx.as_mut_ptr(), px);
-    _mm512_storeu_pd(ny.as_mut_ptr(), py);
-    true
+    ok & !(_mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(q, zero))) as u8)
 }
 
 /// `drift8` for four particles with AVX2 (the same operations and tests, lane by lane).
@@ -143,7 +140,7 @@ unsafe fn drift8(c: &Plain, p: &StatePtrs, i: usize, nx: &mut [f64; 8], ny: &mut
 /// writes these indices.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn drift4(c: &Plain, p: &StatePtrs, i: usize, nx: &mut [f64; 8], ny: &mut [f64; 8]) -> bool {
+unsafe fn drift4(c: &Plain, p: &StatePtrs, i: usize, nx: &mut [f64; 8], ny: &mut [f64; 8]) -> u8 {
     use std::arch::x86_64::*;
     let ld = |a: SyncPtr<f64>| _mm256_loadu_pd(a.at(i));
     let (x, y, vx, vy, fx, fy) = (ld(p.x), ld(p.y), ld(p.vx), ld(p.vy), ld(p.fx), ld(p.fy));
@@ -175,13 +172,11 @@ unsafe fn drift4(c: &Plain, p: &StatePtrs, i: usize, nx: &mut [f64; 8], ny: &mut
         ),
         and(_mm256_cmp_pd::<_CMP_LT_OQ>(px, _mm256_set1_pd(c.lx)), y_in),
     );
-    if _mm256_movemask_pd(ok) != 0xF {
-        return false;
-    }
-    if c.open {
-        _mm256_storeu_pd(nx.as_mut_ptr(), px);
-        _mm256_storeu_pd(ny.as_mut_ptr(), py);
-        return true;
+    let ok = _mm256_movemask_pd(ok) as u8;
+    _mm256_storeu_pd(nx.as_mut_ptr(), px);
+    _mm256_storeu_pd(ny.as_mut_ptr(), py);
+    if c.open || ok == 0 {
+        return ok;
     }
     // `Walls::cell_of`, as in `drift8`
     let zero = _mm_setzero_si128();
@@ -192,12 +187,7 @@ unsafe fn drift4(c: &Plain, p: &StatePtrs, i: usize, nx: &mut [f64; 8], ny: &mut
     let cell = _mm_add_epi32(_mm_mullo_epi32(cx, _mm_set1_epi32(c.ncy)), cy);
     // SAFETY: every cell index is clamped into the grid, which `quiet` covers.
     let q = _mm_i32gather_epi32::<4>(c.quiet.as_ptr(), cell);
-    if _mm_movemask_epi8(_mm_cmpeq_epi32(q, zero)) != 0 {
-        return false;
-    }
-    _mm256_storeu_pd(nx.as_mut_ptr(), px);
-    _mm256_storeu_pd(ny.as_mut_ptr(), py);
-    true
+    ok & !(_mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(q, zero))) as u8)
 }
 
 /// `drift8` or `drift4`, by `c.lanes`: the first `c.lanes` entries of `nx`, `ny`.
@@ -213,7 +203,7 @@ unsafe fn drift_plain(
     i: usize,
     nx: &mut [f64; 8],
     ny: &mut [f64; 8],
-) -> bool {
+) -> u8 {
     if c.lanes == 8 {
         drift8(c, p, i, nx, ny)
     } else {
@@ -284,45 +274,11 @@ impl Drift<'_> {
             let mut crossed = 0u64;
             let mut near = Vec::new();
             let range = pass_chunk(c, n);
-            let mut i = range.start;
-            // particles below this index go through the scalar code (their group was not all
-            // plain)
-            #[cfg(target_arch = "x86_64")]
-            let mut scalar_until = range.start;
-            while i < range.end {
-                #[cfg(target_arch = "x86_64")]
-                if let Some(q) = &plain {
-                    let w = q.lanes;
-                    if i >= scalar_until && i + w <= range.end {
-                        let (mut nx8, mut ny8) = ([0.0; 8], [0.0; 8]);
-                        // SAFETY: `plain` is set only on a vector path the CPU has, with its
-                        // lane count; i..i + w lies in this chunk, whose indices no other chunk
-                        // touches.
-                        if unsafe { drift_plain(q, &p, i, &mut nx8, &mut ny8) } {
-                            for l in 0..w {
-                                let k = i + l;
-                                // SAFETY: as above; far has n entries.
-                                unsafe {
-                                    if bouncing && bouncer.near(nx8[l], ny8[l]) {
-                                        near.push(Candidate {
-                                            index: k as u32,
-                                            x0: *p.x.at(k),
-                                            y0: *p.y.at(k),
-                                        });
-                                    }
-                                    *p.x.at(k) = nx8[l];
-                                    *p.y.at(k) = ny8[l];
-                                    if let Some(far) = far {
-                                        *far.at(k) = 1;
-                                    }
-                                }
-                            }
-                            i += w;
-                            continue;
-                        }
-                        scalar_until = i + w;
-                    }
-                }
+            // one particle the scalar way: None, or the error that stops the chunk
+            let scalar = |i: usize,
+                          crossed: &mut u64,
+                          near: &mut Vec<Candidate>|
+             -> Option<Error> {
                 // SAFETY: chunks are disjoint index ranges.
                 unsafe {
                     let (x, y, vx, vy) = (p.x.at(i), p.y.at(i), p.vx.at(i), p.vy.at(i));
@@ -340,15 +296,11 @@ impl Drift<'_> {
                         } else {
                             "position, velocity or force is not finite".to_string()
                         };
-                        return (
-                            crossed,
-                            Some(Error::BlowUp {
-                                step: step + 1,
-                                id: ids[i],
-                                message: msg,
-                            }),
-                            near,
-                        );
+                        return Some(Error::BlowUp {
+                            step: step + 1,
+                            id: ids[i],
+                            message: msg,
+                        });
                     }
                     let mut nx = *x + ddx;
                     let mut ny = *y + ddy;
@@ -374,22 +326,18 @@ impl Drift<'_> {
                             Crossing::Fluid => {}
                             Crossing::Mirrored(mx, my) => {
                                 (nx, ny) = (mx, my);
-                                crossed += 1;
+                                *crossed += 1;
                                 mirrored = true;
                             }
                             Crossing::StillInside(nx, ny) => {
-                                crossed += 1;
-                                return (
-                                    crossed,
-                                    Some(Error::BlowUp {
-                                        step: step + 1,
-                                        id: ids[i],
-                                        message: format!(
-                                            "still inside a wall at ({nx}, {ny}) after mirroring"
-                                        ),
-                                    }),
-                                    near,
-                                );
+                                *crossed += 1;
+                                return Some(Error::BlowUp {
+                                    step: step + 1,
+                                    id: ids[i],
+                                    message: format!(
+                                        "still inside a wall at ({nx}, {ny}) after mirroring"
+                                    ),
+                                });
                             }
                         }
                     }
@@ -401,15 +349,11 @@ impl Drift<'_> {
                         && (!(-1.0..=ly + 1.0).contains(&ny)
                             || walls.is_solid(if moved { walls.cell_of(nx, ny) } else { cell }))
                     {
-                        return (
-                            crossed,
-                            Some(Error::BlowUp {
-                                step: step + 1,
-                                id: ids[i],
-                                message: format!("left the fluid region, now at ({nx}, {ny})"),
-                            }),
-                            near,
-                        );
+                        return Some(Error::BlowUp {
+                            step: step + 1,
+                            id: ids[i],
+                            message: format!("left the fluid region, now at ({nx}, {ny})"),
+                        });
                     }
                     // guard the wrap against round-off to exactly lx
                     let (x1, y1) = (domain.seam_x(nx), ny);
@@ -431,6 +375,65 @@ impl Drift<'_> {
                     }
                     *x = nx;
                     *y = ny;
+                }
+                None
+            };
+            let mut i = range.start;
+            while i < range.end {
+                // a group of `lanes` particles the vector way; those of its lanes that are not
+                // the plain case go through the scalar code, in index order
+                #[cfg(target_arch = "x86_64")]
+                if let Some(q) = &plain {
+                    let w = q.lanes;
+                    if i + w <= range.end {
+                        let (mut nx8, mut ny8) = ([0.0; 8], [0.0; 8]);
+                        // SAFETY: `plain` is set only on a vector path the CPU has, with its
+                        // lane count; i..i + w lies in this chunk, whose indices no other chunk
+                        // touches.
+                        let mask = unsafe { drift_plain(q, &p, i, &mut nx8, &mut ny8) };
+                        if u32::from(mask) == (1u32 << w) - 1 && !bouncing {
+                            // all plain, no membrane to bounce off: the group at once
+                            // SAFETY: as above; far has n entries.
+                            unsafe {
+                                p.x.slice(i..i + w).copy_from_slice(&nx8[..w]);
+                                p.y.slice(i..i + w).copy_from_slice(&ny8[..w]);
+                                if let Some(far) = far {
+                                    far.slice(i..i + w).fill(1);
+                                }
+                            }
+                            i += w;
+                            continue;
+                        }
+                        for l in 0..w {
+                            let k = i + l;
+                            if mask >> l & 1 == 0 {
+                                if let Some(e) = scalar(k, &mut crossed, &mut near) {
+                                    return (crossed, Some(e), near);
+                                }
+                                continue;
+                            }
+                            // SAFETY: as above; far has n entries.
+                            unsafe {
+                                if bouncing && bouncer.near(nx8[l], ny8[l]) {
+                                    near.push(Candidate {
+                                        index: k as u32,
+                                        x0: *p.x.at(k),
+                                        y0: *p.y.at(k),
+                                    });
+                                }
+                                *p.x.at(k) = nx8[l];
+                                *p.y.at(k) = ny8[l];
+                                if let Some(far) = far {
+                                    *far.at(k) = 1;
+                                }
+                            }
+                        }
+                        i += w;
+                        continue;
+                    }
+                }
+                if let Some(e) = scalar(i, &mut crossed, &mut near) {
+                    return (crossed, Some(e), near);
                 }
                 i += 1;
             }
