@@ -264,9 +264,11 @@ def study(
             highlight=False,
         )
         raise typer.Exit(130)
+    runs_s = res.get("runs_wall_time_s", res["wall_time_s"])
     out.print(
-        f"study finished in {res['wall_time_s'] / 60:.1f} min: {res['runs']} runs, "
-        f"{res['complete']} complete, {len(res['incomplete'])} incomplete, "
+        f"study finished in {res['wall_time_s'] / 60:.1f} min "
+        f"(runs {runs_s / 60:.1f} min, report {res['wall_time_s'] - runs_s:.0f} s): "
+        f"{res['runs']} runs, {res['complete']} complete, {len(res['incomplete'])} incomplete, "
         f"{len(res['failed'])} failed"
     )
     if res.get("report"):

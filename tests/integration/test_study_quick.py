@@ -217,3 +217,9 @@ def test_time_by_stage_is_recorded(quick_study):
     assert st["flow_development"]["seconds"] > 0 and st["report"]["seconds"] > 0
     cli = json.loads((quick_study.parent / "cli.json").read_text())
     assert "time by stage" in cli["stdout"] and "flow development" in cli["stdout"]
+    # the study's time is the whole call: the runs, then the report (which the runs' part
+    # alone left out); the CLI's last line says both
+    assert info["wall_time_s"] >= info["runs_wall_time_s"] + st["report"]["seconds"] - 0.01
+    assert info["runs_wall_time_s"] > 0
+    line = next(x for x in cli["stdout"].splitlines() if x.startswith("study finished in"))
+    assert "(runs " in line and ", report " in line, line

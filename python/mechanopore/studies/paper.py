@@ -371,8 +371,19 @@ def run_study(
     else:
         report_s = 0.0
     result["stages"] = study_stages(out, [r.name for r in runs], report_s)
+    # the whole call (the runs, then the report); the runs' part is kept beside it
+    result["runs_wall_time_s"] = result["wall_time_s"]
+    result["wall_time_s"] = time.perf_counter() - t0
     info = json.loads(index.read_text())
-    write_json(index, info | {"stages": result["stages"], "wall_time_s": result["wall_time_s"]})
+    write_json(
+        index,
+        info
+        | {
+            "stages": result["stages"],
+            "wall_time_s": result["wall_time_s"],
+            "runs_wall_time_s": result["runs_wall_time_s"],
+        },
+    )
     return result
 
 
