@@ -143,11 +143,10 @@ impl State {
     }
 
     /// Reorders every array by `order` (new position k holds old particle order[k]) through
-    /// `scratch`, whose contents are lost: each f64 array is
-    /// gathered into it and the two buffers are swapped, so a re-sort allocates nothing once
-    /// `scratch` has grown to the state's length (the engine lends its workspace's `vx`, which
-    /// the next force evaluation overwrites anyway).
-    pub fn permute(&mut self, order: &[u32], scratch: &mut Vec<f64>) {
+    /// `scratch` (at least as long as the state), whose contents are lost: each f64 array is
+    /// gathered into it and copied back, so a re-sort allocates nothing (the engine lends its
+    /// workspace's velocity records, which the next force evaluation overwrites anyway).
+    pub fn permute(&mut self, order: &[u32], scratch: &mut [f64]) {
         fn p<T: Copy>(v: &mut Vec<T>, order: &[u32]) {
             let new: Vec<T> = order.iter().map(|&i| v[i as usize]).collect();
             *v = new;
@@ -157,9 +156,11 @@ impl State {
             if v.is_empty() {
                 continue;
             }
-            scratch.clear();
-            scratch.extend(order.iter().map(|&i| v[i as usize]));
-            std::mem::swap(v, scratch);
+            let tmp = &mut scratch[..order.len()];
+            for (t, &i) in tmp.iter_mut().zip(order) {
+                *t = v[i as usize];
+            }
+            v.copy_from_slice(tmp);
         }
         p(&mut self.id, order);
         p(&mut self.kind, order);

@@ -211,9 +211,9 @@ impl<'a> WallCtx<'a> {
                         px - near.wx,
                         py - near.wy,
                         h,
-                        work.vx[k] - u[0],
-                        work.vy[k] - u[1],
-                        work.spin[k],
+                        work.vx(k) - u[0],
+                        work.vy(k) - u[1],
+                        work.spin(k),
                         xi1,
                         xi2,
                     );
@@ -257,9 +257,9 @@ mod tests {
             st.x.push(rnd() * 300.0);
             st.y.push(rnd() * 40.0);
             st.id.push(k as u32);
-            work.vx[k] = rnd() - 0.5;
-            work.vy[k] = rnd() - 0.5;
-            work.spin[k] = rnd() - 0.5;
+            for q in 0..3 {
+                work.v[3 * k + q] = rnd() - 0.5;
+            }
         }
         let far: Vec<u8> = (0..n)
             .map(|k| !walls.has_candidates(walls.cell_of(st.x[k], st.y[k])) as u8)

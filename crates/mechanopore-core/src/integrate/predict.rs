@@ -3,7 +3,7 @@
 //! forces' working arrays, in the state's own order (no gather: the state is in cell order).
 
 use crate::model::Model;
-use crate::neighbors::work::{Slot, Work};
+use crate::neighbors::work::{Slot, Work, REC};
 use crate::parallel::{pass_chunk, pass_chunks, Pool};
 use crate::state::State;
 
@@ -17,12 +17,10 @@ pub(crate) fn predict(pool: &Pool, st: &State, model: &Model, lambda_dt: f64, w:
     let wp = w.ptrs();
     pool.for_each(pass_chunks(n), |c| {
         let r = pass_chunk(c, n);
-        // SAFETY: chunks are disjoint ranges of k.
-        let (vx, vy, spin, f) = unsafe {
+        // SAFETY: chunks are disjoint ranges of k, and of their records.
+        let (v, f) = unsafe {
             (
-                wp.vx.slice(r.clone()),
-                wp.vy.slice(r.clone()),
-                wp.spin.slice(r.clone()),
+                wp.v.slice(REC * r.start..REC * r.end),
                 wp.f.slice(r.clone()),
             )
         };
@@ -32,17 +30,11 @@ pub(crate) fn predict(pool: &Pool, st: &State, model: &Model, lambda_dt: f64, w:
             &st.fx[r.clone()],
             &st.fy[r.clone()],
         );
-        for k in 0..r.len() {
-            vx[k] = svx[k] + km * sfx[k];
-            vy[k] = svy[k] + km * sfy[k];
-        }
-        if spin_on {
-            let (sw, stq) = (&st.spin[r.clone()], &st.torque[r]);
-            for k in 0..spin.len() {
-                spin[k] = sw[k] + ki * stq[k];
-            }
-        } else {
-            spin.fill(0.0);
+        let (sw, stq) = (&st.spin[r.clone()], &st.torque[r]);
+        for (k, rec) in v.chunks_exact_mut(REC).enumerate() {
+            rec[0] = svx[k] + km * sfx[k];
+            rec[1] = svy[k] + km * sfy[k];
+            rec[2] = if spin_on { sw[k] + ki * stq[k] } else { 0.0 };
         }
         f.fill(Slot::default());
     });

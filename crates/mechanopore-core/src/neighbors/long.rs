@@ -3,7 +3,7 @@
 //! particles, with the bonded-neighbour rule of physics.md §5.4. Serial, in identifier order, so
 //! the sums do not depend on the thread count.
 
-use super::work::Work;
+use super::work::{Work, REC};
 use crate::domain::Domain;
 use crate::forces::{fdpd_pair, PairParams};
 use crate::membranes::beads::Beads;
@@ -86,12 +86,12 @@ impl LongPairs {
         work: &mut Work,
     ) -> f64 {
         let State { x, y, id, kind, .. } = st;
-        let Work {
-            vx,
-            vy,
-            spin,
-            f: out,
-        } = work;
+        let Work { v, f: out } = work;
+        let (vx, vy, spin) = (
+            |k: usize| v[REC * k],
+            |k: usize| v[REC * k + 1],
+            |k: usize| v[REC * k + 2],
+        );
         let domain = Domain::of(m);
         let nk = self.nk;
         let mut virial = 0.0;
@@ -118,9 +118,9 @@ impl LongPairs {
                     dx,
                     dy,
                     r2.sqrt(),
-                    vx[i] - vx[j],
-                    vy[i] - vy[j],
-                    0.5 * (spin[i] + spin[j]),
+                    vx(i) - vx(j),
+                    vy(i) - vy(j),
+                    0.5 * (spin(i) + spin(j)),
                     xi1,
                     xi2,
                     conservative,

@@ -52,7 +52,7 @@
 //! terms in list order, and a pair's result does not depend on its lane).
 
 use super::cells::{CellList, Grid};
-use super::work::{ForcePtrs, Work, LANES};
+use super::work::{ForcePtrs, Work, LANES, REC};
 use crate::domain::Domain;
 use crate::forces::PairParams;
 use crate::model::{Model, PairPrecision};
@@ -241,7 +241,7 @@ impl VerletList {
         st: &mut State,
         from_ref: bool,
         simd: bool,
-        scratch: &mut Vec<f64>,
+        scratch: &mut [f64],
         order: &mut [u32],
     ) {
         if from_ref {
@@ -781,9 +781,9 @@ impl<'a> PairCtx<'a> {
     fn flush<const T: bool>(&self, b: &mut Batch, out: &ForcePtrs, virial: &mut f64) {
         let w = self.w;
         let n = b.p.n.min(BATCH);
-        let (id, kind, vx, vy, spin) = (self.id, self.kind, &w.vx[..], &w.vy[..], &w.spin[..]);
+        let (id, kind, v) = (self.id, self.kind, &w.v[..]);
         let len = id.len();
-        assert!(kind.len() == len && vx.len() == len && vy.len() == len && spin.len() == len);
+        assert!(kind.len() == len && v.len() > REC * len);
         let mut from = 0;
         #[cfg(target_arch = "x86_64")]
         if self.simd {
@@ -801,12 +801,12 @@ impl<'a> PairCtx<'a> {
                     *id.get_unchecked(j),
                     *kind.get_unchecked(i),
                     *kind.get_unchecked(j),
-                    *vx.get_unchecked(i),
-                    *vx.get_unchecked(j),
-                    *vy.get_unchecked(i),
-                    *vy.get_unchecked(j),
-                    *spin.get_unchecked(i),
-                    *spin.get_unchecked(j),
+                    *v.get_unchecked(REC * i),
+                    *v.get_unchecked(REC * j),
+                    *v.get_unchecked(REC * i + 1),
+                    *v.get_unchecked(REC * j + 1),
+                    *v.get_unchecked(REC * i + 2),
+                    *v.get_unchecked(REC * j + 2),
                 )
             };
             b.p.id_lo[l] = a.min(c);
@@ -1028,19 +1028,13 @@ impl PairCtx<'_> {
         use std::arch::x86_64::*;
         let w = self.w;
         let len = self.id.len();
-        assert!(w.vx.len() == len && w.vy.len() == len && w.spin.len() == len);
-        let (pvx, pvy, pw, pid) = (
-            w.vx.as_ptr(),
-            w.vy.as_ptr(),
-            w.spin.as_ptr(),
-            self.id.as_ptr(),
-        );
+        // each record load reads REC + 1 doubles: the last record's reads the padding double
+        assert!(w.v.len() > REC * len);
+        let (pv, pid) = (w.v.as_ptr(), self.id.as_ptr());
         assert!(self.kind.len() == len);
         let (kind, nk) = (self.kind.as_ptr(), self.nk);
         // SAFETY: the batch holds indices of this state only (below len).
-        let two = |p: *const f64, a: usize, c: usize| _mm_loadh_pd(_mm_load_sd(p.add(a)), p.add(c));
-        let four =
-            |p: *const f64, k: [usize; 4]| _mm256_set_m128d(two(p, k[2], k[3]), two(p, k[0], k[1]));
+        let rec = |k: usize| _mm256_loadu_pd(pv.add(REC * k));
         let ids = |k: [usize; 4]| {
             _mm_setr_epi32(
                 *pid.add(k[0]) as i32,
@@ -1055,9 +1049,32 @@ impl PairCtx<'_> {
             let i: [usize; 4] = core::array::from_fn(|q| b.i[l + q] as usize);
             let j: [usize; 4] = core::array::from_fn(|q| b.j[l + q] as usize);
             debug_assert!(i.iter().chain(&j).all(|&k| k < len));
-            let dvx = _mm256_sub_pd(four(pvx, i), four(pvx, j));
-            let dvy = _mm256_sub_pd(four(pvy, i), four(pvy, j));
-            let wbar = _mm256_mul_pd(half, _mm256_add_pd(four(pw, i), four(pw, j)));
+            // per pair q, the records' difference (ṽx, ṽy of i − j) and sum (ω̃ of i + j),
+            // then transposed into four pairs per register: the same subtractions and
+            // additions, lane by lane, as the scalar code
+            let (ri, rj): ([__m256d; 4], [__m256d; 4]) = (
+                core::array::from_fn(|q| rec(i[q])),
+                core::array::from_fn(|q| rec(j[q])),
+            );
+            let d: [__m256d; 4] = core::array::from_fn(|q| _mm256_sub_pd(ri[q], rj[q]));
+            let s: [__m256d; 4] = core::array::from_fn(|q| _mm256_add_pd(ri[q], rj[q]));
+            // [d0.x d1.x d0.w d1.w], [d0.y d1.y ..], likewise for pairs 2 and 3
+            let (t0, t1) = (
+                _mm256_unpacklo_pd(d[0], d[1]),
+                _mm256_unpackhi_pd(d[0], d[1]),
+            );
+            let (t2, t3) = (
+                _mm256_unpacklo_pd(d[2], d[3]),
+                _mm256_unpackhi_pd(d[2], d[3]),
+            );
+            let dvx = _mm256_permute2f128_pd::<0x20>(t0, t2);
+            let dvy = _mm256_permute2f128_pd::<0x20>(t1, t3);
+            // [s0.x s1.x s0.spin s1.spin], [s2.x s3.x s2.spin s3.spin]: the upper halves
+            let (u0, u2) = (
+                _mm256_unpacklo_pd(s[0], s[1]),
+                _mm256_unpacklo_pd(s[2], s[3]),
+            );
+            let wbar = _mm256_mul_pd(half, _mm256_permute2f128_pd::<0x31>(u0, u2));
             // SAFETY: l + LANES <= n <= BATCH.
             _mm256_storeu_pd(b.p.dvx.as_mut_ptr().add(l), dvx);
             _mm256_storeu_pd(b.p.dvy.as_mut_ptr().add(l), dvy);
@@ -1372,7 +1389,8 @@ mod tests {
                 let mut list = VerletList::new(&model);
                 let mut s = st.clone();
                 let mut order = vec![0; s.len()];
-                list.rebuild(&pool, 1, &mut s, false, simd, &mut Vec::new(), &mut order);
+                let mut scratch = vec![0.0; s.len()];
+                list.rebuild(&pool, 1, &mut s, false, simd, &mut scratch, &mut order);
                 for l in list.strips.iter().filter(|l| l.i1 > l.i0) {
                     let mut g = 0;
                     for i in l.i0..l.i1 {
@@ -1421,7 +1439,8 @@ mod tests {
         let pool = Pool::new(1).unwrap();
         let mut list = VerletList::new(&model);
         let mut order = vec![0; st.len()];
-        list.rebuild(&pool, 1, &mut st, false, true, &mut Vec::new(), &mut order);
+        let mut scratch = vec![0.0; st.len()];
+        list.rebuild(&pool, 1, &mut st, false, true, &mut scratch, &mut order);
         let (mut odd, mut strips) = (0, 0);
         for s in list.strips.iter().filter(|s| s.i1 > s.i0) {
             strips += 1;

@@ -45,39 +45,62 @@ impl Slot {
 }
 
 /// Predicted velocities ṽ, ω̃ and the new forces, one entry per particle of the state.
+///
+/// The predicted velocity and spin of particle k are one record, `v[3k..3k + 3]` = (ṽx, ṽy,
+/// ω̃), so that the batch preparation of the pair loop takes a particle's three in one 256-bit
+/// load (which reads one double past the record: `v` ends with a padding double so that the
+/// last record's load stays inside it). Three arrays cost the same 24 bytes a particle but
+/// three loads (and three inserts) a particle.
 #[derive(Debug, Default, Clone)]
 pub(crate) struct Work {
-    pub(crate) vx: Vec<f64>,
-    pub(crate) vy: Vec<f64>,
-    pub(crate) spin: Vec<f64>,
+    /// The records (ṽx, ṽy, ω̃) of the particles, then one padding double.
+    pub(crate) v: Vec<f64>,
     /// The new force and torque of each particle.
     pub(crate) f: Vec<Slot>,
 }
 
+/// Doubles per record of `Work::v`.
+pub(crate) const REC: usize = 3;
+
 impl Work {
     /// Bytes of the arrays' buffers (their capacities).
     pub(crate) fn heap_bytes(&self) -> usize {
-        8 * (self.vx.capacity() + self.vy.capacity() + self.spin.capacity())
-            + std::mem::size_of::<Slot>() * self.f.capacity()
+        8 * self.v.capacity() + std::mem::size_of::<Slot>() * self.f.capacity()
     }
 
     /// The number of particles.
     pub(crate) fn len(&self) -> usize {
-        self.vx.len()
+        self.f.len()
+    }
+
+    /// ṽx of particle k.
+    #[inline(always)]
+    pub(crate) fn vx(&self, k: usize) -> f64 {
+        self.v[REC * k]
+    }
+
+    /// ṽy of particle k.
+    #[inline(always)]
+    pub(crate) fn vy(&self, k: usize) -> f64 {
+        self.v[REC * k + 1]
+    }
+
+    /// ω̃ of particle k.
+    #[inline(always)]
+    pub(crate) fn spin(&self, k: usize) -> f64 {
+        self.v[REC * k + 2]
     }
 
     /// Sizes every array for `n` particles.
     pub(crate) fn resize(&mut self, n: usize) {
-        for v in [&mut self.vx, &mut self.vy, &mut self.spin] {
-            v.resize(n, 0.0);
-        }
+        self.v.resize(REC * n + 1, 0.0);
         self.f.resize(n, Slot::default());
     }
 
-    /// Buffers for a re-sort of `n` particles, which it may overwrite: an array of doubles and
-    /// `n` words for the sort order, which lie in the force slots (all of them dead between
-    /// steps: the next predictor rewrites every array).
-    pub(crate) fn sort_buffers(&mut self, n: usize) -> (&mut Vec<f64>, &mut [u32]) {
+    /// Buffers for a re-sort of `n` particles, which it may overwrite: `n` doubles (in the
+    /// velocity records) and `n` words for the sort order (in the force slots), all of them
+    /// dead between steps (the next predictor rewrites every array).
+    pub(crate) fn sort_buffers(&mut self, n: usize) -> (&mut [f64], &mut [u32]) {
         self.resize(n);
         let f = &mut self.f;
         // SAFETY: a slot is 32 bytes of plain f64s (repr(C), no padding), which any bit
@@ -85,7 +108,7 @@ impl Work {
         // covers its n slots only (8 n words).
         let words =
             unsafe { std::slice::from_raw_parts_mut(f.as_mut_ptr() as *mut u32, 8 * f.len()) };
-        (&mut self.vx, &mut words[..n])
+        (&mut self.v[..n], &mut words[..n])
     }
 
     /// The forces as three arrays (fx, fy, torque).
@@ -98,9 +121,8 @@ impl Work {
 /// Raw pointers to every array of a [`Work`], for the predictor (chunks write disjoint slots).
 #[derive(Clone, Copy)]
 pub(crate) struct WorkPtrs {
-    pub vx: SyncPtr<f64>,
-    pub vy: SyncPtr<f64>,
-    pub spin: SyncPtr<f64>,
+    /// The velocity records (`REC` doubles a particle).
+    pub v: SyncPtr<f64>,
     pub f: SyncPtr<Slot>,
 }
 
@@ -115,9 +137,7 @@ impl Work {
     /// Pointers to every array (valid until the arrays are resized).
     pub(crate) fn ptrs(&mut self) -> WorkPtrs {
         WorkPtrs {
-            vx: SyncPtr(self.vx.as_mut_ptr()),
-            vy: SyncPtr(self.vy.as_mut_ptr()),
-            spin: SyncPtr(self.spin.as_mut_ptr()),
+            v: SyncPtr(self.v.as_mut_ptr()),
             f: SyncPtr(self.f.as_mut_ptr()),
         }
     }
