@@ -1088,15 +1088,22 @@ impl PairCtx<'_> {
                 b.p.id_hi.as_mut_ptr().add(l) as *mut __m128i,
                 _mm_max_epu32(a, c),
             );
+            let kp = b.p.kp.as_mut_ptr().add(l) as *mut __m128i;
             if nk == 1 {
                 // one kind: every kind pair is 0
-                let kp = b.p.kp.as_mut_ptr().add(l) as *mut __m128i;
                 _mm_storeu_si128(kp, _mm_setzero_si128());
             } else {
-                for q in 0..LANES {
-                    let (ki, kj) = (*kind.add(i[q]) as usize, *kind.add(j[q]) as usize);
-                    b.p.kp[l + q] = (ki * nk + kj) as u32;
-                }
+                // ki nk + kj in 32-bit lanes (exact: nk² entries fit easily)
+                let kinds = |k: [usize; 4]| {
+                    _mm_setr_epi32(
+                        *kind.add(k[0]) as i32,
+                        *kind.add(k[1]) as i32,
+                        *kind.add(k[2]) as i32,
+                        *kind.add(k[3]) as i32,
+                    )
+                };
+                let ki = _mm_mullo_epi32(kinds(i), _mm_set1_epi32(nk as i32));
+                _mm_storeu_si128(kp, _mm_add_epi32(ki, kinds(j)));
             }
             l += LANES;
         }
