@@ -282,63 +282,44 @@ impl VerletList {
         y: &[f64],
         simd: bool,
     ) {
+        let cols = Cols {
+            c0,
+            c1,
+            pos: Pos { x, y },
+        };
         #[cfg(target_arch = "x86_64")]
         if simd {
+            // SAFETY: the paths are chosen only where the CPU has their features.
             match pairs::simd_path() {
-                // SAFETY: the paths are chosen only where the CPU has their features.
-                pairs::SimdPath::Avx512 => {
-                    return unsafe { self.list_strip_avx512(list, c0, c1, x, y) }
-                }
-                pairs::SimdPath::Avx2 => {
-                    return unsafe { self.list_strip_avx2(list, c0, c1, x, y) }
-                }
+                pairs::SimdPath::Avx512 => return unsafe { self.list_strip_avx512(list, cols) },
+                pairs::SimdPath::Avx2 => return unsafe { self.list_strip_avx2(list, cols) },
                 pairs::SimdPath::Scalar => {}
             }
         }
         let _ = simd;
-        self.list_strip_with(list, c0, c1, x, y, Near::Scalar)
+        self.list_strip_with(list, cols, Near::Scalar)
     }
 
     /// `list_strip_with` compiled for AVX-512, so that the candidate test inlines into it.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
-    unsafe fn list_strip_avx512(
-        &self,
-        list: &mut StripList,
-        c0: usize,
-        c1: usize,
-        x: &[f64],
-        y: &[f64],
-    ) {
-        self.list_strip_with(list, c0, c1, x, y, Near::Avx512)
+    unsafe fn list_strip_avx512(&self, list: &mut StripList, cols: Cols) {
+        self.list_strip_with(list, cols, Near::Avx512)
     }
 
     /// `list_strip_with` compiled for AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn list_strip_avx2(
-        &self,
-        list: &mut StripList,
-        c0: usize,
-        c1: usize,
-        x: &[f64],
-        y: &[f64],
-    ) {
-        self.list_strip_with(list, c0, c1, x, y, Near::Avx2)
+    unsafe fn list_strip_avx2(&self, list: &mut StripList, cols: Cols) {
+        self.list_strip_with(list, cols, Near::Avx2)
     }
 
     /// The list of the strip of cell columns [c0, c1): for each particle i, the candidates of
     /// its cell's `spans` (its own cell from i + 1 first), then i itself to fill its last group.
     #[inline(always)]
-    fn list_strip_with(
-        &self,
-        list: &mut StripList,
-        c0: usize,
-        c1: usize,
-        x: &[f64],
-        y: &[f64],
-        way: Near,
-    ) {
+    fn list_strip_with(&self, list: &mut StripList, cols: Cols, way: Near) {
+        let Cols { c0, c1, pos } = cols;
+        let Pos { x, y } = pos;
         let g = self.cells.grid;
         let cs = &self.cells.cell_start;
         let r2 = self.r_list * self.r_list;
@@ -371,8 +352,7 @@ impl VerletList {
                         let q = Probe {
                             xi: x[i] - s.sx,
                             yi: y[i] - s.sy,
-                            x,
-                            y,
+                            pos,
                             r2,
                         };
                         near(j, q, t0, s.t1, way);
@@ -475,6 +455,21 @@ impl VerletList {
     }
 }
 
+/// The positions a list is made of (those of the rebuild).
+#[derive(Clone, Copy)]
+struct Pos<'a> {
+    x: &'a [f64],
+    y: &'a [f64],
+}
+
+/// The cell columns [c0, c1) of a strip and the positions its list is made of.
+#[derive(Clone, Copy)]
+struct Cols<'a> {
+    c0: usize,
+    c1: usize,
+    pos: Pos<'a>,
+}
+
 /// A run [t0, t1) of candidate particle indices, seen through the periodic shift (sx, sy).
 #[derive(Clone, Copy)]
 struct Span {
@@ -510,16 +505,23 @@ enum Near {
 struct Probe<'a> {
     xi: f64,
     yi: f64,
-    x: &'a [f64],
-    y: &'a [f64],
+    pos: Pos<'a>,
     r2: f64,
+}
+
+impl<'a> Probe<'a> {
+    /// (xi, yi, x, y, r2).
+    #[inline(always)]
+    fn parts(self) -> (f64, f64, &'a [f64], &'a [f64], f64) {
+        (self.xi, self.yi, self.pos.x, self.pos.y, self.r2)
+    }
 }
 
 /// Appends to `j` every neighbour k of `q` in [t0, t1), in k order; the vector ways use the
 /// same IEEE operations per candidate.
 #[inline(always)]
 fn near(j: &mut Vec<u32>, q: Probe, t0: usize, t1: usize, way: Near) {
-    let Probe { xi, yi, x, y, r2 } = q;
+    let (xi, yi, x, y, r2) = q.parts();
     let mut k = t0;
     #[cfg(target_arch = "x86_64")]
     match way {
@@ -547,7 +549,7 @@ fn near(j: &mut Vec<u32>, q: Probe, t0: usize, t1: usize, way: Near) {
 #[target_feature(enable = "avx2")]
 unsafe fn near_avx2(j: &mut Vec<u32>, q: Probe, t0: usize, t1: usize) -> usize {
     use std::arch::x86_64::*;
-    let Probe { xi, yi, x, y, r2 } = q;
+    let (xi, yi, x, y, r2) = q.parts();
     assert!(t1 <= x.len() && t1 <= y.len());
     reserve_some(j, t1.saturating_sub(t0) + LANES);
     let (vxi, vyi, vr2) = (_mm256_set1_pd(xi), _mm256_set1_pd(yi), _mm256_set1_pd(r2));
@@ -579,7 +581,7 @@ unsafe fn near_avx2(j: &mut Vec<u32>, q: Probe, t0: usize, t1: usize) -> usize {
 #[target_feature(enable = "avx512f")]
 unsafe fn near_avx512(j: &mut Vec<u32>, q: Probe, t0: usize, t1: usize) {
     use std::arch::x86_64::*;
-    let Probe { xi, yi, x, y, r2 } = q;
+    let (xi, yi, x, y, r2) = q.parts();
     assert!(t1 <= x.len() && t1 <= y.len());
     reserve_some(j, t1.saturating_sub(t0) + 2 * LANES);
     let (vxi, vyi, vr2) = (_mm512_set1_pd(xi), _mm512_set1_pd(yi), _mm512_set1_pd(r2));
@@ -1269,8 +1271,7 @@ mod tests {
                         let q = Probe {
                             xi,
                             yi,
-                            x: &x,
-                            y: &y,
+                            pos: Pos { x: &x, y: &y },
                             r2,
                         };
                         near(&mut j, q, t0, t1, w);
@@ -1321,8 +1322,7 @@ mod tests {
         let at = |sx: f64, sy: f64| Probe {
             xi: x[i] - sx,
             yi: y[i] - sy,
-            x,
-            y,
+            pos: Pos { x, y },
             r2,
         };
         near(
