@@ -31,10 +31,21 @@ pub(crate) fn predict(pool: &Pool, st: &State, model: &Model, lambda_dt: f64, w:
             &st.fy[r.clone()],
         );
         let (sw, stq) = (&st.spin[r.clone()], &st.torque[r]);
-        for (k, rec) in v.chunks_exact_mut(REC).enumerate() {
-            rec[0] = svx[k] + km * sfx[k];
-            rec[1] = svy[k] + km * sfy[k];
-            rec[2] = if spin_on { sw[k] + ki * stq[k] } else { 0.0 };
+        let recs = v.chunks_exact_mut(REC);
+        let lin = svx.iter().zip(sfx).zip(svy.iter().zip(sfy));
+        // two loops, so that neither branches per particle
+        if spin_on {
+            for ((rec, ((vx, fx), (vy, fy))), (w, tq)) in recs.zip(lin).zip(sw.iter().zip(stq)) {
+                rec[0] = vx + km * fx;
+                rec[1] = vy + km * fy;
+                rec[2] = w + ki * tq;
+            }
+        } else {
+            for (rec, ((vx, fx), (vy, fy))) in recs.zip(lin) {
+                rec[0] = vx + km * fx;
+                rec[1] = vy + km * fy;
+                rec[2] = 0.0;
+            }
         }
         f.fill(Slot::default());
     });
