@@ -111,6 +111,63 @@ pub(crate) struct VerletList {
     domain: Domain,
 }
 
+/// The rebuild test's first pass (`VerletList::needs_rebuild`) over the whole groups of eight
+/// of `range`: the largest |d|² and the range (min dx, max dx, min dy, max dy) of the
+/// displacements since the rebuild, and where the groups end (the caller takes the rest one
+/// at a time). The displacements are the scalar code's, operation by operation (the minimum
+/// image by a masked add or subtract); min and max are exact, so the values are the scalar
+/// pass's up to the sign of a zero, which no use of them can see (a zero displacement adds
+/// nothing to |d|² and moves no middle).
+///
+/// # Safety
+/// The CPU has AVX-512F.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+unsafe fn first_pass_avx512(
+    st: &State,
+    d: Domain,
+    range: std::ops::Range<usize>,
+) -> (f64, [f64; 4], usize) {
+    use std::arch::x86_64::*;
+    let n = st.len();
+    assert!(range.end <= n && st.x_ref.len() == n && st.y_ref.len() == n && st.y.len() == n);
+    let img = |v: __m512d, l: f64| {
+        let (lv, h) = (_mm512_set1_pd(l), _mm512_set1_pd(0.5 * l));
+        let hi = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(v, h);
+        let lo = _mm512_cmp_pd_mask::<_CMP_LT_OQ>(v, _mm512_set1_pd(-(0.5 * l)));
+        let r = _mm512_mask_add_pd(v, lo, v, lv);
+        _mm512_mask_sub_pd(r, hi, v, lv)
+    };
+    let mut m = _mm512_setzero_pd();
+    let (mut x0, mut x1) = (
+        _mm512_set1_pd(f64::INFINITY),
+        _mm512_set1_pd(f64::NEG_INFINITY),
+    );
+    let (mut y0, mut y1) = (x0, x1);
+    let mut i = range.start;
+    while i + 8 <= range.end {
+        // SAFETY: i + 8 <= range.end <= n, the length of every array read.
+        let ld = |a: &[f64]| _mm512_loadu_pd(a.as_ptr().add(i));
+        let dx = img(_mm512_sub_pd(ld(&st.x), ld(&st.x_ref)), d.lx);
+        let dy = _mm512_sub_pd(ld(&st.y), ld(&st.y_ref));
+        let dy = if d.periodic_y { img(dy, d.ly) } else { dy };
+        m = _mm512_max_pd(
+            m,
+            _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)),
+        );
+        (x0, x1) = (_mm512_min_pd(x0, dx), _mm512_max_pd(x1, dx));
+        (y0, y1) = (_mm512_min_pd(y0, dy), _mm512_max_pd(y1, dy));
+        i += 8;
+    }
+    let r = [
+        _mm512_reduce_min_pd(x0),
+        _mm512_reduce_max_pd(x1),
+        _mm512_reduce_min_pd(y0),
+        _mm512_reduce_max_pd(y1),
+    ];
+    (_mm512_reduce_max_pd(m), r, i)
+}
+
 /// The minimum image of a coordinate difference `d` in (−l, l) (`h` = l/2).
 #[inline(always)]
 fn image(d: f64, l: f64, h: f64) -> f64 {
@@ -198,9 +255,19 @@ impl VerletList {
                 r[3].max(q[3]),
             ]
         };
+        #[cfg(target_arch = "x86_64")]
+        let avx512 = pairs::simd_path() == pairs::SimdPath::Avx512;
         let first = pool.map(pass_chunks(n), |c| {
             let (mut m, mut r) = (0.0f64, NONE);
-            for i in pass_chunk(c, n) {
+            let mut range = pass_chunk(c, n);
+            #[cfg(target_arch = "x86_64")]
+            if avx512 {
+                // SAFETY: the CPU has AVX-512F; the range lies in the arrays (asserted inside).
+                let (mv, rv, done) = unsafe { first_pass_avx512(st, d, range.clone()) };
+                (m, r) = (mv, rv);
+                range.start = done;
+            }
+            for i in range {
                 let (dx, dy) = disp(i);
                 m = m.max(dx * dx + dy * dy);
                 r = join(r, [dx, dx, dy, dy]);
@@ -1421,6 +1488,72 @@ mod tests {
             }
         }
         assert!(checked > 10_000, "{checked} listed");
+    }
+
+    /// The AVX-512 first pass of the rebuild test gives the scalar pass's largest |d|² and
+    /// range, bit for bit up to zero signs, with displacements across both periodic seams and
+    /// chunk lengths that leave a scalar tail.
+    #[test]
+    fn the_vector_rebuild_test_is_the_scalar_one() {
+        if pairs::best_simd_path() < pairs::SimdPath::Avx512 {
+            eprintln!("no AVX-512 on this CPU: nothing to compare");
+            return;
+        }
+        for periodic_y in [false, true] {
+            let model = Model::paper_fluid(30.0, 12.0, periodic_y, Vec::new());
+            let d = Domain::of(&model);
+            let mut rnd = crate::testing::uniform(17);
+            let mut st = State::default();
+            for k in 0..1000 {
+                let (xr, yr) = (30.0 * rnd(), 12.0 * rnd());
+                // steps of up to 0.4, wrapped into the box as the drift does
+                let (x, y) = (xr + 0.8 * (rnd() - 0.5), yr + 0.8 * (rnd() - 0.5));
+                st.x_ref.push(xr);
+                st.y_ref.push(yr);
+                st.x.push(x.rem_euclid(30.0));
+                st.y.push(if periodic_y { y.rem_euclid(12.0) } else { y });
+                st.id.push(k);
+            }
+            let (hx, hy) = (0.5 * d.lx, 0.5 * d.ly);
+            let mut wrapped = 0;
+            for (a, b) in [(0, 1000), (3, 3), (5, 12), (8, 16), (1, 998)] {
+                let (mut m, mut r) = (
+                    0.0f64,
+                    [
+                        f64::INFINITY,
+                        f64::NEG_INFINITY,
+                        f64::INFINITY,
+                        f64::NEG_INFINITY,
+                    ],
+                );
+                for i in a..b {
+                    let raw = st.x[i] - st.x_ref[i];
+                    let dx = image(raw, d.lx, hx);
+                    wrapped += (dx != raw) as usize;
+                    let dy = st.y[i] - st.y_ref[i];
+                    let dy = if periodic_y { image(dy, d.ly, hy) } else { dy };
+                    m = m.max(dx * dx + dy * dy);
+                    r = [r[0].min(dx), r[1].max(dx), r[2].min(dy), r[3].max(dy)];
+                }
+                // SAFETY: the CPU has AVX-512F (checked above).
+                let (mv, rv, done) = unsafe { first_pass_avx512(&st, d, a..b) };
+                let (mut mv, mut rv) = (mv, rv);
+                for i in done..b {
+                    let dx = image(st.x[i] - st.x_ref[i], d.lx, hx);
+                    let dy = st.y[i] - st.y_ref[i];
+                    let dy = if periodic_y { image(dy, d.ly, hy) } else { dy };
+                    mv = mv.max(dx * dx + dy * dy);
+                    rv = [rv[0].min(dx), rv[1].max(dx), rv[2].min(dy), rv[3].max(dy)];
+                }
+                assert_eq!(mv, m, "{a}..{b}, periodic y {periodic_y}");
+                assert_eq!(rv, r, "{a}..{b}, periodic y {periodic_y}");
+                assert!(done <= b && (b - done) < 8 && (done - a) % 8 == 0);
+            }
+            assert!(
+                wrapped > 10,
+                "some displacements cross the x seam: {wrapped}"
+            );
+        }
     }
 
     /// Every strip's list: whole groups of four, each particle's last group marked, and the
