@@ -111,22 +111,24 @@ pub(crate) struct VerletList {
     domain: Domain,
 }
 
-/// The rebuild test's first pass (`VerletList::needs_rebuild`) over the whole groups of eight
-/// of `range`: the largest |d|² and the range (min dx, max dx, min dy, max dy) of the
-/// displacements since the rebuild, and where the groups end (the caller takes the rest one
-/// at a time). The displacements are the scalar code's, operation by operation (the minimum
-/// image by a masked add or subtract); min and max are exact, so the values are the scalar
-/// pass's up to the sign of a zero, which no use of them can see (a zero displacement adds
-/// nothing to |d|² and moves no middle).
+/// A pass of the rebuild test (`VerletList::needs_rebuild`) over the whole groups of eight of
+/// `range`: the largest |d − s|² of the displacements d since the rebuild (s = [0, 0] in the
+/// first pass, where d − 0 is d bit for bit, and the middle of their range in the second), the
+/// range (min dx, max dx, min dy, max dy) of the displacements, and where the groups end (the
+/// caller takes the rest one at a time). The displacements are the scalar code's, operation by
+/// operation (the minimum image by a masked add or subtract); min and max are exact, so the
+/// values are the scalar passes' up to the sign of a zero, which no use of them can see (a
+/// zero adds nothing to a square and moves no middle).
 ///
 /// # Safety
 /// The CPU has AVX-512F.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn first_pass_avx512(
+unsafe fn pass_avx512(
     st: &State,
     d: Domain,
     range: std::ops::Range<usize>,
+    s: [f64; 2],
 ) -> (f64, [f64; 4], usize) {
     use std::arch::x86_64::*;
     let n = st.len();
@@ -138,6 +140,7 @@ unsafe fn first_pass_avx512(
         let r = _mm512_mask_add_pd(v, lo, v, lv);
         _mm512_mask_sub_pd(r, hi, v, lv)
     };
+    let (sx, sy) = (_mm512_set1_pd(s[0]), _mm512_set1_pd(s[1]));
     let mut m = _mm512_setzero_pd();
     let (mut x0, mut x1) = (
         _mm512_set1_pd(f64::INFINITY),
@@ -151,9 +154,10 @@ unsafe fn first_pass_avx512(
         let dx = img(_mm512_sub_pd(ld(&st.x), ld(&st.x_ref)), d.lx);
         let dy = _mm512_sub_pd(ld(&st.y), ld(&st.y_ref));
         let dy = if d.periodic_y { img(dy, d.ly) } else { dy };
+        let (ex, ey) = (_mm512_sub_pd(dx, sx), _mm512_sub_pd(dy, sy));
         m = _mm512_max_pd(
             m,
-            _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)),
+            _mm512_add_pd(_mm512_mul_pd(ex, ex), _mm512_mul_pd(ey, ey)),
         );
         (x0, x1) = (_mm512_min_pd(x0, dx), _mm512_max_pd(x1, dx));
         (y0, y1) = (_mm512_min_pd(y0, dy), _mm512_max_pd(y1, dy));
@@ -263,7 +267,7 @@ impl VerletList {
             #[cfg(target_arch = "x86_64")]
             if avx512 {
                 // SAFETY: the CPU has AVX-512F; the range lies in the arrays (asserted inside).
-                let (mv, rv, done) = unsafe { first_pass_avx512(st, d, range.clone()) };
+                let (mv, rv, done) = unsafe { pass_avx512(st, d, range.clone(), [0.0; 2]) };
                 (m, r) = (mv, rv);
                 range.start = done;
             }
@@ -284,7 +288,15 @@ impl VerletList {
         let (mx, my) = (0.5 * (r[0] + r[1]), 0.5 * (r[2] + r[3]));
         let max = pool.map(pass_chunks(n), |c| {
             let mut m = 0.0f64;
-            for i in pass_chunk(c, n) {
+            let mut range = pass_chunk(c, n);
+            #[cfg(target_arch = "x86_64")]
+            if avx512 {
+                // SAFETY: as in the first pass.
+                let (mv, _, done) = unsafe { pass_avx512(st, d, range.clone(), [mx, my]) };
+                m = mv;
+                range.start = done;
+            }
+            for i in range {
                 let (dx, dy) = disp(i);
                 let (dx, dy) = (dx - mx, dy - my);
                 m = m.max(dx * dx + dy * dy);
@@ -1490,7 +1502,7 @@ mod tests {
         assert!(checked > 10_000, "{checked} listed");
     }
 
-    /// The AVX-512 first pass of the rebuild test gives the scalar pass's largest |d|² and
+    /// The AVX-512 passes of the rebuild test give the scalar passes' largest |d − s|² and
     /// range, bit for bit up to zero signs, with displacements across both periodic seams and
     /// chunk lengths that leave a scalar tail.
     #[test]
@@ -1536,7 +1548,7 @@ mod tests {
                     r = [r[0].min(dx), r[1].max(dx), r[2].min(dy), r[3].max(dy)];
                 }
                 // SAFETY: the CPU has AVX-512F (checked above).
-                let (mv, rv, done) = unsafe { first_pass_avx512(&st, d, a..b) };
+                let (mv, rv, done) = unsafe { pass_avx512(&st, d, a..b, [0.0; 2]) };
                 let (mut mv, mut rv) = (mv, rv);
                 for i in done..b {
                     let dx = image(st.x[i] - st.x_ref[i], d.lx, hx);
@@ -1548,6 +1560,19 @@ mod tests {
                 assert_eq!(mv, m, "{a}..{b}, periodic y {periodic_y}");
                 assert_eq!(rv, r, "{a}..{b}, periodic y {periodic_y}");
                 assert!(done <= b && (b - done) < 8 && (done - a) % 8 == 0);
+                // the second pass: from the middle of the range
+                let s = [0.5 * (r[0] + r[1]), 0.5 * (r[2] + r[3])];
+                let from_middle = |i: usize| {
+                    let dx = image(st.x[i] - st.x_ref[i], d.lx, hx) - s[0];
+                    let dy = st.y[i] - st.y_ref[i];
+                    let dy = if periodic_y { image(dy, d.ly, hy) } else { dy } - s[1];
+                    dx * dx + dy * dy
+                };
+                let m2 = (a..b).map(from_middle).fold(0.0, f64::max);
+                // SAFETY: as above.
+                let (mv2, _, done) = unsafe { pass_avx512(&st, d, a..b, s) };
+                let mv2 = (done..b).map(from_middle).fold(mv2, f64::max);
+                assert_eq!(mv2, m2, "second pass, {a}..{b}, periodic y {periodic_y}");
             }
             assert!(
                 wrapped > 10,
