@@ -78,8 +78,9 @@ struct Plain<'a> {
     open: bool,
 }
 
-/// Drifts particles `i..i + 8` into `nx`, `ny` if all eight are the plain case of the module
-/// docs (then returns true, having written nothing else); otherwise returns false.
+/// Drifts particles `i..i + 8` into `nx`, `ny` (writing nothing else) and returns the mask of
+/// the lanes that are the plain case of the module docs: their `nx`, `ny` are the scalar
+/// code's; the others' are to be ignored (the caller runs the scalar code on them).
 ///
 /// # Safety
 /// The CPU has AVX-512F; `i + 8` is at most the length of every array of `p`, and no other
