@@ -15,6 +15,15 @@
 //!    the drift, skip the wall search unless a rebuild permuted the arrays since);
 //! 4. the second half-kick (`integrate/kick.rs`), the binned fields.
 //!
+//! Inside one `run`, every step but the last ends with a fused tail: each chunk of 1 024
+//! particles is kicked, drifted for the next step and predicted for it in one task
+//! (`Drift::run_tail`), which saves two parallel regions a step (two threads: fdpd-walls
+//! 20.1 → 19.4 ns, bench/RESULTS.md). The next step then predicts again only the particles
+//! the bounce-back moved, or every particle after a rebuild (whose re-sort uses the
+//! workspace); a step whose fields sample the kicked state ends unfused. Per particle the
+//! operations are those of the three passes, so the bits are the same
+//! (`tests/capsule.rs`, `the_fused_step_tail_is_the_separate_passes`).
+//!
 //! Every sum is taken in an order that does not depend on the thread count (`parallel.rs`), so
 //! trajectories are bitwise equal on any number of threads. `oracle.rs` computes the same
 //! forces by brute force for the tests.
@@ -26,7 +35,7 @@ use crate::forces::{PairParams, WallParams};
 use crate::ids::IdIndex;
 use crate::integrate::drift::Drift;
 use crate::integrate::kick::{store_forces, Kick};
-use crate::integrate::predict::predict;
+use crate::integrate::predict::{predict, Predictor};
 use crate::membranes::beads::Beads;
 use crate::membranes::{self, bounce, Membrane};
 use crate::model::Model;
@@ -78,6 +87,9 @@ pub struct Engine {
     /// by the drift; `forces/wall.rs` skips the wall search there). Valid for the forces of a
     /// step only if no rebuild permuted the arrays after the drift.
     far_from_walls: Vec<u8>,
+    /// The bounce candidates of the next step's drift, when the last step's fused tail has
+    /// done it (only between the steps of one `run`).
+    pending: Option<Vec<bounce::Candidate>>,
 }
 
 impl Engine {
@@ -166,6 +178,7 @@ impl Engine {
             fields: None,
             work: Work::default(),
             far_from_walls: vec![0; n],
+            pending: None,
             model,
         };
         e.check_positions()?;
@@ -178,7 +191,7 @@ impl Engine {
             e.rebuild_list(false);
         }
         if recompute_forces {
-            e.compute_forces(0.0, false);
+            e.compute_forces(0.0, false, false);
             store_forces(&mut e.st, &e.work, e.model.spin);
         }
         Ok(e)
@@ -374,19 +387,81 @@ impl Engine {
     pub fn run(&mut self, n: u64) -> Result<()> {
         // the steps run on a pool thread: their parallel regions fork inside the pool
         let pool = self.pool.clone();
-        pool.enter(|| {
-            for _ in 0..n {
-                self.step_once()?;
+        let out = pool.enter(|| {
+            for k in 0..n {
+                // every step but the last ends with the next one's drift (fused tail)
+                self.step_once(k + 1 < n)?;
             }
             Ok(())
-        })
+        });
+        // a tail left by an error is not carried into the next call
+        self.pending = None;
+        out
     }
 
-    fn step_once(&mut self) -> Result<()> {
+    /// One step. Its drift was done by the last step's fused tail when `pending` holds that
+    /// drift's bounce candidates (and the velocity records are then this step's); with
+    /// `fuse_next` the step ends with the next step's drift and predictor in one pass with its
+    /// kick, chunk by chunk (the same operations on every particle as the separate passes, so
+    /// the same bits), unless the binned fields sample the kicked state first.
+    fn step_once(&mut self, fuse_next: bool) -> Result<()> {
         let dt = self.model.dt;
-        let inv_m = 1.0 / self.model.mass;
-        let half_dt2_m = 0.5 * dt * dt * inv_m;
         let domain = Domain::of(&self.model);
+        let has_walls = !self.model.polylines.is_empty();
+        let lambda_dt = self.model.lambda * dt;
+        let (candidates, mut fresh) = match self.pending.take() {
+            Some(c) => (c, true),
+            None => (self.drift(domain, false)?, false),
+        };
+        if self.bouncer.is_active() {
+            self.resolve_bounce(&candidates);
+            // the bounce-back moved some candidates: their flags and records again
+            let pred = Predictor::of(&self.model, lambda_dt);
+            for c in &candidates {
+                let i = c.index as usize;
+                if has_walls {
+                    let cell = self.walls.cell_of(self.st.x[i], self.st.y[i]);
+                    self.far_from_walls[i] = !self.walls.has_candidates(cell) as u8;
+                }
+                if fresh {
+                    pred.again(&self.st, &mut self.work, i);
+                }
+            }
+        }
+        self.step += 1;
+        let mut flags_valid = has_walls;
+        if self.step.is_multiple_of(self.model.sort_every)
+            || self.list.needs_rebuild(&self.pool, &self.st, domain)
+        {
+            // the re-sort uses the workspace as scratch: the records are predicted again
+            self.rebuild_list(false);
+            flags_valid = false;
+            fresh = false;
+        }
+        self.compute_forces(lambda_dt, flags_valid, fresh);
+        let sample = self
+            .fields
+            .as_ref()
+            .is_some_and(|f| self.step.is_multiple_of(f.every));
+        if fuse_next && !sample {
+            self.pending = Some(self.drift(domain, true)?);
+            return Ok(());
+        }
+        Kick::of(&self.model).apply(&self.pool, &mut self.st, &self.work);
+        if let Some(f) = self.fields.as_mut() {
+            if self.step.is_multiple_of(f.every) {
+                f.accumulate(&self.st, domain.lx, domain.ly);
+            }
+        }
+        Ok(())
+    }
+
+    /// The drift that begins step `self.step + 1` (physics.md §3's first line, the crossing
+    /// rule and the wall flags); with `tail`, each chunk is first kicked with step
+    /// `self.step`'s forces and then predicted for the next step (the fused tail of
+    /// [`Engine::step_once`]). Returns the bounce-back's candidates.
+    fn drift(&mut self, domain: Domain, tail: bool) -> Result<Vec<bounce::Candidate>> {
+        let dt = self.model.dt;
         self.begin_bounce(domain);
         let wall_velocity: Vec<[f64; 2]> =
             self.model.polylines.iter().map(|p| p.velocity).collect();
@@ -394,7 +469,7 @@ impl Engine {
         self.far_from_walls.resize(self.st.len(), 0);
         let drift = Drift {
             dt,
-            half_dt2_m,
+            half_dt2_m: 0.5 * dt * dt * (1.0 / self.model.mass),
             max_disp2: self.max_disp2,
             step: self.step,
             domain,
@@ -409,35 +484,18 @@ impl Engine {
                 pairs::SimdPath::Scalar
             },
         };
-        let candidates = drift.run(&self.pool, &mut self.st, &mut self.crossings)?;
-        if self.bouncer.is_active() {
-            self.resolve_bounce(&candidates);
-            // the bounce-back moved some candidates: their flags again
-            if has_walls {
-                for c in &candidates {
-                    let i = c.index as usize;
-                    let cell = self.walls.cell_of(self.st.x[i], self.st.y[i]);
-                    self.far_from_walls[i] = !self.walls.has_candidates(cell) as u8;
-                }
-            }
+        if !tail {
+            return drift.run(&self.pool, &mut self.st, &mut self.crossings);
         }
-        self.step += 1;
-        let mut flags_valid = has_walls;
-        if self.step.is_multiple_of(self.model.sort_every)
-            || self.list.needs_rebuild(&self.pool, &self.st, domain)
-        {
-            self.rebuild_list(false);
-            flags_valid = false;
-        }
-        let lambda_dt = self.model.lambda * dt;
-        self.compute_forces(lambda_dt, flags_valid);
-        Kick::of(&self.model).apply(&self.pool, &mut self.st, &self.work);
-        if let Some(f) = self.fields.as_mut() {
-            if self.step.is_multiple_of(f.every) {
-                f.accumulate(&self.st, domain.lx, domain.ly);
-            }
-        }
-        Ok(())
+        let kick = Kick::of(&self.model);
+        let pred = Predictor::of(&self.model, self.model.lambda * dt);
+        drift.run_tail(
+            &self.pool,
+            &mut self.st,
+            &mut self.crossings,
+            (&kick, &pred),
+            &mut self.work,
+        )
     }
 
     /// Records the impermeable rings' start positions before a drift (physics.md §5.5).
@@ -516,8 +574,10 @@ impl Engine {
     /// Computes the predicted velocities (ṽ = v + λΔt F/m; `lambda_dt` = λΔt) and evaluates
     /// all forces into `work.f*` (the state's order) through the current list. `flags_valid`:
     /// `far_from_walls` holds the flags of the current positions (the drift's, no rebuild since).
-    fn compute_forces(&mut self, lambda_dt: f64, flags_valid: bool) {
-        predict(&self.pool, &self.st, &self.model, lambda_dt, &mut self.work);
+    fn compute_forces(&mut self, lambda_dt: f64, flags_valid: bool, predicted: bool) {
+        if !predicted {
+            predict(&self.pool, &self.st, &self.model, lambda_dt, &mut self.work);
+        }
         let setup = PairSetup {
             domain: Domain::of(&self.model),
             params: &self.grid_params,
@@ -575,7 +635,7 @@ impl Engine {
     /// of the current step, through the neighbour list; the state's order. The state is not
     /// changed.
     pub fn evaluate_forces(&mut self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-        self.compute_forces(0.0, false);
+        self.compute_forces(0.0, false, false);
         self.work.forces()
     }
 

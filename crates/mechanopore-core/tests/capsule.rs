@@ -205,3 +205,40 @@ fn two_impermeable_capsules() {
     assert!((t.px - t0.px).abs() < 1e-9 && (t.py - t0.py).abs() < 1e-9);
     assert!(e.membrane_bounces().0 > 50);
 }
+
+/// The fused step tail (a step's kick, the next step's drift and its predictor in one pass
+/// inside a `run`; `engine.rs`) is the three passes: an impermeable capsule with bending under
+/// flow between walls, with binned fields every 7 steps (those steps end unfused), run as one
+/// `run(300)` and as 300 `run(1)` (never fused), gives the same state, bounce count and field
+/// sums bit for bit. The run bounces fluid off the membrane (whose records the tail must
+/// predict again after the bounce-back) and rebuilds its list (which predicts again).
+#[test]
+fn the_fused_step_tail_is_the_separate_passes() {
+    use mechanopore_core::membranes::Membrane;
+    let mut m = model(40.0, 20.0, false);
+    m.body_force = [0.06, 0.0];
+    let mut s = fluid(&m, 3.0, 31);
+    with_capsule(&mut m, &mut s, 20.0, 10.0, 6.0, 40);
+    m.capsules[0].membrane = Membrane::Impermeable;
+    m.capsules[0].bending_constant = 10.0;
+    for threads in [1, 2] {
+        let mut a = engine(m.clone(), s.clone(), threads);
+        let mut b = engine(m.clone(), s.clone(), threads);
+        for e in [&mut a, &mut b] {
+            e.enable_fields(8, 4, 7).unwrap();
+        }
+        let r0 = a.list_rebuilds();
+        a.run(300).unwrap();
+        for _ in 0..300 {
+            b.run(1).unwrap();
+        }
+        assert!(a.membrane_bounces().0 > 20, "{:?}", a.membrane_bounces());
+        assert!(a.list_rebuilds() > r0 + 3, "the run rebuilt its list");
+        assert_eq!(a.membrane_bounces(), b.membrane_bounces());
+        assert_eq!(a.snapshot(), b.snapshot(), "{threads} threads");
+        let (fa, fb) = (a.fields().unwrap(), b.fields().unwrap());
+        assert_eq!(fa.samples, 42);
+        assert_eq!(fa.samples, fb.samples);
+        assert_eq!(fa.sums, fb.sums);
+    }
+}

@@ -20,10 +20,13 @@
 //! neighbours in the group to the scalar code too. A group all plain, with no membrane to
 //! bounce off, is stored at once.
 
+use super::kick::Kick;
+use super::predict::Predictor;
 use super::StatePtrs;
 use crate::domain::Domain;
 use crate::error::{Error, Result};
 use crate::membranes::bounce::{Bouncer, Candidate};
+use crate::neighbors::work::Work;
 use crate::pairs::SimdPath;
 use crate::parallel::{pass_chunk, pass_chunks, Pool, SyncPtr};
 use crate::state::State;
@@ -222,6 +225,57 @@ impl Drift<'_> {
         st: &mut State,
         crossings: &mut u64,
     ) -> Result<Vec<Candidate>> {
+        self.run_with(pool, st, crossings, |_, _| {}, |_, _| {})
+    }
+
+    /// The fused tail of a step: each chunk is kicked with the step's forces (the slots of
+    /// `w`), drifted, and predicted for the next step (its records written, its slots cleared)
+    /// while it is in cache. Per particle the operations of `Kick::apply`, [`Drift::run`] and
+    /// `predict`, in that order, so the same bits as the three passes.
+    pub(crate) fn run_tail(
+        &self,
+        pool: &Pool,
+        st: &mut State,
+        crossings: &mut u64,
+        (kick, pred): (&Kick, &Predictor),
+        w: &mut Work,
+    ) -> Result<Vec<Candidate>> {
+        let n = st.len();
+        // the slots hold the step's forces (and the records have the state's length)
+        assert!(
+            w.f.len() == n,
+            "the workspace holds {} slots for {n} particles",
+            w.f.len()
+        );
+        let wp = w.ptrs();
+        self.run_with(
+            pool,
+            st,
+            crossings,
+            // SAFETY: the chunks are disjoint index ranges below n, of the state and of the
+            // workspace (n particles); a chunk's slots are read by its kick before its
+            // predictor clears them, in the same task.
+            |p, r| unsafe { kick.range(p, wp.f.slice(r.clone()), r) },
+            |p, r| unsafe { pred.range_at(p, &wp, r) },
+        )
+    }
+
+    /// [`Drift::run`] with `before` called on each chunk's pointers and index range before
+    /// the chunk drifts, and `after` once it has drifted (not where the chunk stopped on an
+    /// error): the engine's fused step tail, which kicks a chunk, drifts it and predicts it
+    /// while it is in cache (the same operations per particle as the three passes).
+    pub(crate) fn run_with<B, A>(
+        &self,
+        pool: &Pool,
+        st: &mut State,
+        crossings: &mut u64,
+        before: B,
+        after: A,
+    ) -> Result<Vec<Candidate>>
+    where
+        B: Fn(&StatePtrs, std::ops::Range<usize>) + Sync,
+        A: Fn(&StatePtrs, std::ops::Range<usize>) + Sync,
+    {
         let Drift {
             dt,
             half_dt2_m,
@@ -275,6 +329,7 @@ impl Drift<'_> {
             let mut crossed = 0u64;
             let mut near = Vec::new();
             let range = pass_chunk(c, n);
+            before(&p, range.clone());
             // one particle the scalar way: None, or the error that stops the chunk
             let scalar = |i: usize,
                           crossed: &mut u64,
@@ -438,6 +493,7 @@ impl Drift<'_> {
                 }
                 i += 1;
             }
+            after(&p, range);
             (crossed, None, near)
         });
         let mut candidates = Vec::new();

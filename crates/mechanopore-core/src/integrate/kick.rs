@@ -2,9 +2,11 @@
 //! and the store of the new forces F', τ' into the state, in the same pass (the workspace's slots
 //! are in the state's order: no scatter).
 
+use std::ops::Range;
+
 use super::StatePtrs;
 use crate::model::Model;
-use crate::neighbors::work::Work;
+use crate::neighbors::work::{Slot, Work};
 use crate::parallel::{pass_chunk, pass_chunks, Pool};
 use crate::state::State;
 
@@ -29,39 +31,48 @@ impl Kick {
     /// Second half-kick with the new forces `w` (the state's order), and stores them in `st`.
     pub(crate) fn apply(&self, pool: &Pool, st: &mut State, w: &Work) {
         let n = st.len();
+        assert!(w.f.len() >= n);
+        let p = StatePtrs::new(st);
+        pool.for_each(pass_chunks(n), |c| {
+            let r = pass_chunk(c, n);
+            // SAFETY: chunks are disjoint ranges of indices below n.
+            unsafe { self.range(&p, &w.f[r.clone()], r) };
+        });
+    }
+
+    /// The half-kick of the particles `r`, with their new forces `new` (one slot each).
+    ///
+    /// # Safety
+    /// `p` points to a state of at least `r.end` particles, whose indices `r` no other task
+    /// touches meanwhile.
+    #[inline]
+    pub(crate) unsafe fn range(&self, p: &StatePtrs, new: &[Slot], r: Range<usize>) {
         let Kick {
             half_dt,
             inv_m,
             inv_i,
             spin_on,
         } = *self;
-        let p = StatePtrs::new(st);
-        pool.for_each(pass_chunks(n), |c| {
-            let r = pass_chunk(c, n);
-            // SAFETY: chunks are disjoint ranges of indices.
-            let (vx, vy, spin, fx, fy, tq) = unsafe {
-                (
-                    p.vx.slice(r.clone()),
-                    p.vy.slice(r.clone()),
-                    p.spin.slice(r.clone()),
-                    p.fx.slice(r.clone()),
-                    p.fy.slice(r.clone()),
-                    p.torque.slice(r.clone()),
-                )
-            };
-            let new = &w.f[r];
-            for k in 0..vx.len() {
-                let [nfx, nfy, ntq, _] = new[k].0;
-                vx[k] += half_dt * (fx[k] + nfx) * inv_m;
-                vy[k] += half_dt * (fy[k] + nfy) * inv_m;
-                fx[k] = nfx;
-                fy[k] = nfy;
-                if spin_on {
-                    spin[k] += half_dt * (tq[k] + ntq) * inv_i;
-                }
-                tq[k] = if spin_on { ntq } else { 0.0 };
+        let (vx, vy, spin, fx, fy, tq) = (
+            p.vx.slice(r.clone()),
+            p.vy.slice(r.clone()),
+            p.spin.slice(r.clone()),
+            p.fx.slice(r.clone()),
+            p.fy.slice(r.clone()),
+            p.torque.slice(r.clone()),
+        );
+        let new = &new[..vx.len()];
+        for k in 0..vx.len() {
+            let [nfx, nfy, ntq, _] = new[k].0;
+            vx[k] += half_dt * (fx[k] + nfx) * inv_m;
+            vy[k] += half_dt * (fy[k] + nfy) * inv_m;
+            fx[k] = nfx;
+            fy[k] = nfy;
+            if spin_on {
+                spin[k] += half_dt * (tq[k] + ntq) * inv_i;
             }
-        });
+            tq[k] = if spin_on { ntq } else { 0.0 };
+        }
     }
 }
 
