@@ -10,10 +10,15 @@
 //! **Vector path.** Between walls (not periodic in y), eight consecutive particles on the
 //! AVX-512 path (four on the AVX2 path) are drifted at once when all of them are the plain case:
 //! a step within the limit, the new position inside the box along x (no wrap) and within the
-//! fluid band along y, in a cell with no candidate segment that is not solid (`Walls::quiet`). For those the scalar code
+//! fluid band along y, in a calm cell (`Walls::quiet`: no wall boundary passes through the cell
+//! and its centre is in the fluid, so the whole cell is fluid). For those the scalar code
 //! crosses no wall, wraps nothing and raises no error, so the result is the same IEEE operations
 //! (Δt v + ½ Δt² F/m as two products and a sum, no FMA; the cell by a correctly rounded division
-//! and truncation), the flag far = 1, and the same bounce-back candidates in index order. The
+//! and truncation), the cell's far flag (gathered with the calm bit), and the same bounce-back
+//! candidates in index order. Calm reaches closer to a wall than far does (a boundary beyond
+//! the cell's half diagonal, where far needs none within the wall reach plus it): the band of
+//! cells beside a flat wall that goes through the scalar code is one cell deep instead of two
+//! (fdpd-walls 35.8 → 35.3 ns, bench/RESULTS.md). The
 //! group's lanes that are not the plain case (a particle near a wall, one that wraps or steps
 //! too far) then go through the scalar code, in index order, each on its own data (a lane's
 //! scalar step touches only its particle), so a wall-side particle no longer sends its seven
@@ -31,6 +36,7 @@ use crate::pairs::SimdPath;
 use crate::parallel::{pass_chunk, pass_chunks, Pool, SyncPtr};
 use crate::state::State;
 use crate::walls::crossing::{Crossing, Reversed};
+use crate::walls::geometry::CALM;
 use crate::walls::Walls;
 
 /// What one chunk of the drift did: wall crossings, the error that stopped it, the particles
@@ -90,7 +96,14 @@ struct Plain<'a> {
 /// task writes these indices.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn drift8(c: &Plain, p: &StatePtrs, i: usize, nx: &mut [f64; 8], ny: &mut [f64; 8]) -> u8 {
+unsafe fn drift8(
+    c: &Plain,
+    p: &StatePtrs,
+    i: usize,
+    nx: &mut [f64; 8],
+    ny: &mut [f64; 8],
+    far: &mut [u8; 8],
+) -> u8 {
     use std::arch::x86_64::*;
     let ld = |a: SyncPtr<f64>| _mm512_loadu_pd(a.at(i));
     let (x, y, vx, vy, fx, fy) = (ld(p.x), ld(p.y), ld(p.vx), ld(p.vy), ld(p.fx), ld(p.fy));
@@ -134,7 +147,11 @@ unsafe fn drift8(c: &Plain, p: &StatePtrs, i: usize, nx: &mut [f64; 8], ny: &mut
     let cell = _mm256_add_epi32(_mm256_mullo_epi32(cx, _mm256_set1_epi32(c.ncy)), cy);
     // SAFETY: every cell index is clamped into the grid, which `quiet` covers.
     let q = _mm256_i32gather_epi32::<4>(c.quiet.as_ptr(), cell);
-    ok & !(_mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(q, zero))) as u8)
+    // the FAR bit of each lane as a byte (0 or 1), the CALM bit as the mask
+    let f = _mm512_cvtepi32_epi8(_mm512_zextsi256_si512(_mm256_srli_epi32::<1>(q)));
+    _mm_storel_epi64(far.as_mut_ptr() as *mut __m128i, f);
+    let calm = _mm256_and_si256(q, _mm256_set1_epi32(CALM));
+    ok & !(_mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(calm, zero))) as u8)
 }
 
 /// `drift8` for four particles with AVX2 (the same operations and tests, lane by lane).
@@ -144,7 +161,14 @@ unsafe fn drift8(c: &Plain, p: &StatePtrs, i: usize, nx: &mut [f64; 8], ny: &mut
 /// writes these indices.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn drift4(c: &Plain, p: &StatePtrs, i: usize, nx: &mut [f64; 8], ny: &mut [f64; 8]) -> u8 {
+unsafe fn drift4(
+    c: &Plain,
+    p: &StatePtrs,
+    i: usize,
+    nx: &mut [f64; 8],
+    ny: &mut [f64; 8],
+    far: &mut [u8; 8],
+) -> u8 {
     use std::arch::x86_64::*;
     let ld = |a: SyncPtr<f64>| _mm256_loadu_pd(a.at(i));
     let (x, y, vx, vy, fx, fy) = (ld(p.x), ld(p.y), ld(p.vx), ld(p.vy), ld(p.fx), ld(p.fy));
@@ -191,7 +215,12 @@ unsafe fn drift4(c: &Plain, p: &StatePtrs, i: usize, nx: &mut [f64; 8], ny: &mut
     let cell = _mm_add_epi32(_mm_mullo_epi32(cx, _mm_set1_epi32(c.ncy)), cy);
     // SAFETY: every cell index is clamped into the grid, which `quiet` covers.
     let q = _mm_i32gather_epi32::<4>(c.quiet.as_ptr(), cell);
-    ok & !(_mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(q, zero))) as u8)
+    // the FAR bit of each lane as a byte (bytes 0, 4, 8, 12 of q >> 1 packed), CALM as the mask
+    let bytes = _mm_setr_epi8(0, 4, 8, 12, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1);
+    let f = _mm_shuffle_epi8(_mm_srli_epi32::<1>(q), bytes);
+    far[..4].copy_from_slice(&(_mm_cvtsi128_si32(f) as u32).to_le_bytes());
+    let calm = _mm_and_si128(q, _mm_set1_epi32(CALM));
+    ok & !(_mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(calm, zero))) as u8)
 }
 
 /// `drift8` or `drift4`, by `c.lanes`: the first `c.lanes` entries of `nx`, `ny`.
@@ -207,11 +236,12 @@ unsafe fn drift_plain(
     i: usize,
     nx: &mut [f64; 8],
     ny: &mut [f64; 8],
+    far: &mut [u8; 8],
 ) -> u8 {
     if c.lanes == 8 {
-        drift8(c, p, i, nx, ny)
+        drift8(c, p, i, nx, ny, far)
     } else {
-        drift4(c, p, i, nx, ny)
+        drift4(c, p, i, nx, ny, far)
     }
 }
 
@@ -442,11 +472,11 @@ impl Drift<'_> {
                 if let Some(q) = &plain {
                     let w = q.lanes;
                     if i + w <= range.end {
-                        let (mut nx8, mut ny8) = ([0.0; 8], [0.0; 8]);
+                        let (mut nx8, mut ny8, mut far8) = ([0.0; 8], [0.0; 8], [0u8; 8]);
                         // SAFETY: `plain` is set only on a vector path the CPU has, with its
                         // lane count; i..i + w lies in this chunk, whose indices no other chunk
                         // touches.
-                        let mask = unsafe { drift_plain(q, &p, i, &mut nx8, &mut ny8) };
+                        let mask = unsafe { drift_plain(q, &p, i, &mut nx8, &mut ny8, &mut far8) };
                         if u32::from(mask) == (1u32 << w) - 1 && !bouncing {
                             // all plain, no membrane to bounce off: the group at once
                             // SAFETY: as above; far has n entries.
@@ -454,7 +484,7 @@ impl Drift<'_> {
                                 p.x.slice(i..i + w).copy_from_slice(&nx8[..w]);
                                 p.y.slice(i..i + w).copy_from_slice(&ny8[..w]);
                                 if let Some(far) = far {
-                                    far.slice(i..i + w).fill(1);
+                                    far.slice(i..i + w).copy_from_slice(&far8[..w]);
                                 }
                             }
                             i += w;
@@ -480,7 +510,7 @@ impl Drift<'_> {
                                 *p.x.at(k) = nx8[l];
                                 *p.y.at(k) = ny8[l];
                                 if let Some(far) = far {
-                                    *far.at(k) = 1;
+                                    *far.at(k) = far8[l];
                                 }
                             }
                         }

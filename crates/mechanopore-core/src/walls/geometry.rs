@@ -36,6 +36,11 @@ pub struct Nearest {
 }
 
 /// A candidate segment for one cell: the segment and the x shift of its periodic image.
+/// [`Walls::quiet`]'s bit of a cell that is fluid throughout.
+pub(crate) const CALM: i32 = 1;
+/// [`Walls::quiet`]'s bit of a cell without candidate segments that is not solid.
+pub(crate) const FAR: i32 = 2;
+
 #[derive(Debug, Clone, Copy)]
 struct Candidate {
     segment: u32,
@@ -51,7 +56,7 @@ pub struct Walls {
     cands: Vec<Candidate>,
     /// True for a cell with no wall within reach whose centre is inside a wall.
     solid: Vec<bool>,
-    /// 1 for a cell with no candidate segment that is not solid, else 0 (`Walls::quiet`).
+    /// Per cell, the bits [`CALM`] and [`FAR`] (`Walls::quiet`).
     quiet: Vec<i32>,
     ncx: usize,
     ncy: usize,
@@ -166,14 +171,20 @@ impl Walls {
         let mut cand_start = Vec::with_capacity(ncx * ncy + 1);
         let mut cands = Vec::new();
         let mut solid = Vec::with_capacity(ncx * ncy);
+        let mut calm = Vec::with_capacity(ncx * ncy);
+        // a boundary must stay this much farther than the half diagonal for the cell to be
+        // calm (room for the rounding of the distances)
+        let clear = half_diag * (1.0 + 1e-9) + 1e-9;
         cand_start.push(0);
         for cx in 0..ncx {
             for cy in 0..ncy {
                 let (px, py) = ((cx as f64 + 0.5) * csx, (cy as f64 + 0.5) * csy);
                 let before = cands.len();
+                let mut nearest = f64::INFINITY;
                 for (k, s) in segments.iter().enumerate() {
                     for shift_x in [0.0, -lx, lx] {
                         let (_, _, _, d2) = foot(s, shift_x, px, py);
+                        nearest = nearest.min(d2.sqrt());
                         if d2.sqrt() <= reach + half_diag {
                             cands.push(Candidate {
                                 segment: k as u32,
@@ -192,10 +203,24 @@ impl Walls {
                     false
                 };
                 solid.push(inside);
+                // no boundary passes through the cell and its centre is in the fluid: the
+                // whole cell is fluid
+                calm.push(
+                    nearest > clear
+                        && (segments.is_empty()
+                            || Walls::nearest_brute(&segments, polylines.len(), lx, px, py)
+                                .iter()
+                                .all(|n| n.signed > 0.0)),
+                );
             }
         }
         let quiet = (0..ncx * ncy)
-            .map(|c| (cand_start[c] == cand_start[c + 1] && !solid[c]) as i32)
+            .map(|c| {
+                let far = cand_start[c] == cand_start[c + 1] && !solid[c];
+                // a far cell is calm (nothing within reach, centre in the fluid)
+                debug_assert!(!far || calm[c]);
+                (calm[c] as i32 * CALM) | (far as i32 * FAR)
+            })
             .collect();
         Walls {
             segments,
@@ -242,9 +267,12 @@ impl Walls {
         cx * self.ncy + cy
     }
 
-    /// Per cell, 1 where it has no candidate segment and is not solid, else 0: a particle there
-    /// is in the fluid, crosses no wall and feels none (the drift's vector path reads it with a
-    /// gather, hence `i32`).
+    /// Per cell, the bit [`CALM`] where the whole cell is fluid (no wall boundary within its
+    /// half diagonal of the centre, the centre on the fluid side of every polyline: a particle
+    /// that lands there crossed no wall, `Walls::cross_in` finds it on the fluid side of every
+    /// polyline it visits), and the bit [`FAR`] where the cell has no candidate segment and
+    /// is not solid (a particle there feels no wall; far implies calm). The drift's vector
+    /// path reads it with a gather, hence `i32`.
     #[inline(always)]
     pub fn quiet(&self) -> &[i32] {
         &self.quiet
@@ -343,6 +371,49 @@ mod tests {
 
     fn channel() -> Vec<PolylineModel> {
         crate::testing::paper_constriction()
+    }
+
+    /// Every point of a calm cell is fluid: in the paper's constriction (its ramps, ridges
+    /// and the solid under them; cells of 1 × 1 and of 1.25 × 0.8, the engine's reach 1.5),
+    /// 16 random points and the 4 corners of each calm cell are on the fluid side of every
+    /// polyline (brute force) and `penetrates` (the crossing rule's test) finds none inside.
+    /// Every far cell is calm, and there are calm cells that are not far (the band beside
+    /// the walls that the drift's vector path takes over from the scalar code).
+    #[test]
+    fn calm_cells_are_fluid_throughout() {
+        let mut rnd = crate::testing::uniform(99);
+        for (ncx, ncy) in [(300, 40), (240, 50)] {
+            let w = Walls::new(&channel(), 300.0, 40.0, ncx, ncy, 1.5);
+            let (csx, csy) = (w.csx, w.csy);
+            let (mut calm, mut far_only_calm) = (0, 0);
+            for c in 0..ncx * ncy {
+                let q = w.quiet()[c];
+                if q & FAR != 0 {
+                    assert!(q & CALM != 0, "cell {c} is far but not calm");
+                }
+                if q & CALM == 0 {
+                    continue;
+                }
+                calm += 1;
+                far_only_calm += (q & FAR == 0) as usize;
+                let (x0, y0) = ((c / ncy) as f64 * csx, (c % ncy) as f64 * csy);
+                let corners = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)];
+                let random = (0..16).map(|_| (rnd(), rnd()));
+                for (u, v) in corners.into_iter().chain(random) {
+                    let (x, y) = (x0 + u * csx, y0 + v * csy);
+                    let d = w.signed_distances(300.0, x, y);
+                    assert!(
+                        d.iter().all(|&d| d > 0.0),
+                        "({x}, {y}) in calm cell {c}: {d:?}"
+                    );
+                    assert!(!w.penetrates(x, y), "({x}, {y}) in calm cell {c}");
+                }
+            }
+            assert!(
+                far_only_calm > 2 * ncx,
+                "{far_only_calm} of {calm} calm cells not far"
+            );
+        }
     }
 
     #[test]
