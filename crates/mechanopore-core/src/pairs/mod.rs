@@ -29,8 +29,13 @@ use crate::rng::{self, Noise, Stream};
 use std::sync::atomic::{AtomicU8, Ordering};
 use std::sync::OnceLock;
 
-/// Pairs evaluated per call.
-pub const BATCH: usize = 64;
+/// Pairs evaluated per call. 256 rather than 64: a flush evaluates whole groups of sixteen
+/// lanes and has a fixed cost (the preparation's tail, the kernel's set-up), which four times
+/// fewer flushes share; the batch (about 30 KB with its noise) still fits the L1 cache. Alternated
+/// runs on a Zen 5 machine (bench/RESULTS.md, 2026-12-24): fdpd-walls 35.5 → 33.6–34.0 ns
+/// mixed, 37.9 → 35.5 double; 512 was slower again (30.6 against 29.8 ns for dpd). Batch
+/// boundaries change no bit: every slot receives its terms in list order either way.
+pub const BATCH: usize = 256;
 
 /// The input of one batch, structure-of-arrays; lanes `n..BATCH` are ignored.
 #[derive(Clone)]
@@ -403,7 +408,8 @@ mod tests {
             .flat_map(|n| PairPrecision::ALL.map(|p| (n, p)))
         {
             for seed in 0..40u64 {
-                let n = [BATCH, 61, 1, 0, 7, 8, 9, 16, 17, 33, 63][seed as usize % 11];
+                let n =
+                    [BATCH, 61, 1, 0, 7, 8, 9, 16, 17, 33, 63, 100, BATCH - 1][seed as usize % 13];
                 let nk = [1, 2, 4][seed as usize % 3];
                 let b = random_batch(seed, n, nk);
                 let env = PairEnv {
