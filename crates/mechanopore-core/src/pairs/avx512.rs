@@ -215,14 +215,19 @@ pub unsafe fn evaluate<const T: bool>(env: &PairEnv, b: &PairBatch, o: &mut Pair
     let mut xi1 = [0.0f64; BATCH];
     let mut xi2 = [0.0f64; BATCH];
     let (keys, s_lo, s_hi) = round_keys(env);
-    // noise, 32 lanes at a time in two interleaved chains while more than 16 are left, then 16
-    // (lanes past n compute garbage that is never read). l stays a multiple of 16, so with
-    // BATCH a multiple of 16: two chains run only at l < n - 16 <= BATCH - 16, hence
-    // l + 32 <= BATCH; one chain at l < n, hence l + 16 <= BATCH.
+    // noise, 64 lanes at a time in four interleaved chains while more than 48 are left, then
+    // 32 in two while more than 16 are, then 16 (lanes past n compute garbage that is never
+    // read). l stays a multiple of 16, so with BATCH a multiple of 16: four chains run only at
+    // l < n - 48 <= BATCH - 48, hence l + 64 <= BATCH; two at l < n - 16, hence
+    // l + 32 <= BATCH; one chain at l < n, hence l + 16 <= BATCH. Four chains hide the
+    // multiplies' latency better than two (eight spill: `evaluate_mixed`).
     const _: () = assert!(BATCH % 16 == 0);
     let mut l = 0;
     while l < n {
-        if n - l > 16 {
+        if n - l > 48 {
+            noise::<4>(env, b, &keys, s_lo, s_hi, &mut xi1, &mut xi2, l);
+            l += 64;
+        } else if n - l > 16 {
             noise::<2>(env, b, &keys, s_lo, s_hi, &mut xi1, &mut xi2, l);
             l += 32;
         } else {
@@ -410,13 +415,25 @@ pub unsafe fn evaluate_mixed<const T: bool>(env: &PairEnv, b: &PairBatch, o: &mu
     let mut xi1 = [0.0f32; BATCH];
     let mut xi2 = [0.0f32; BATCH];
     let (keys, s_lo, s_hi) = round_keys(env);
-    // l stays a multiple of 16 (as in `evaluate`): two chains only while l + 32 <= BATCH
+    // l stays a multiple of 16 (as in `evaluate`): four chains only while l + 64 <= BATCH, two
+    // while l + 32 <= BATCH. Four interleaved chains against two: fdpd-walls 33.6 → 32.4 ns,
+    // `--mode pairs` fdpd 1.99 → 1.57 ns a pair; three gave 32.8, eight spilled registers
+    // (35.9; bench/RESULTS.md, 2026-12-24)
     let mut l = 0;
     while l < n {
-        let k = if n - l > 16 { 2 } else { 1 };
-        let mut w = [(_mm512_setzero_si512(), _mm512_setzero_si512()); 2];
-        if k == 2 {
-            w = words::<2>(b, &keys, s_lo, s_hi, l);
+        let k = if n - l > 48 {
+            4
+        } else if n - l > 16 {
+            2
+        } else {
+            1
+        };
+        let mut w = [(_mm512_setzero_si512(), _mm512_setzero_si512()); 4];
+        if k == 4 {
+            w = words::<4>(b, &keys, s_lo, s_hi, l);
+        } else if k == 2 {
+            let w2 = words::<2>(b, &keys, s_lo, s_hi, l);
+            w[..2].copy_from_slice(&w2);
         } else {
             w[0] = words::<1>(b, &keys, s_lo, s_hi, l)[0];
         }
