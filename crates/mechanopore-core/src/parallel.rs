@@ -118,6 +118,23 @@ impl Pool {
         }
     }
 
+    /// [`Pool::map`] with a scratch value made by `init` once per task group (once in all
+    /// without threads; rayon's `map_init`) and lent to `f` for each index it runs: for
+    /// buffers whose contents do not matter between indices.
+    pub(crate) fn map_init<S, R: Send, I, F>(&self, count: usize, init: I, f: F) -> Vec<R>
+    where
+        I: Fn() -> S + Sync + Send,
+        F: Fn(&mut S, usize) -> R + Sync + Send,
+    {
+        match &self.0 {
+            None => {
+                let mut s = init();
+                (0..count).map(|k| f(&mut s, k)).collect()
+            }
+            Some(p) => p.install(|| (0..count).into_par_iter().map_init(&init, &f).collect()),
+        }
+    }
+
     pub(crate) fn for_each<F: Fn(usize) + Sync + Send>(&self, count: usize, f: F) {
         match &self.0 {
             None => (0..count).for_each(f),
@@ -178,13 +195,19 @@ impl Strips {
 
     /// `f(s)` of every strip s, in two phases (even strips in parallel, then odd strips); the
     /// values in strip order.
+    /// Each task group gets a scratch value from `init` ([`Pool::map_init`]), lent to `f`.
     #[inline]
-    pub(crate) fn run<F: Fn(usize) -> f64 + Sync + Send>(&self, pool: &Pool, f: F) -> Vec<f64> {
+    pub(crate) fn run<S, I, F>(&self, pool: &Pool, init: I, f: F) -> Vec<f64>
+    where
+        I: Fn() -> S + Sync + Send,
+        F: Fn(&mut S, usize) -> f64 + Sync + Send,
+    {
         let ns = self.0.len();
         let mut values = vec![0.0; ns];
         for phase in 0..2 {
             // strips phase, phase + 2, phase + 4, ...
-            let v: Vec<f64> = pool.map(ns.saturating_sub(phase).div_ceil(2), |t| f(phase + 2 * t));
+            let count = ns.saturating_sub(phase).div_ceil(2);
+            let v: Vec<f64> = pool.map_init(count, &init, |s, t| f(s, phase + 2 * t));
             for (t, val) in v.into_iter().enumerate() {
                 values[phase + 2 * t] = val;
             }

@@ -843,13 +843,20 @@ impl VerletList {
         };
         let transverse = s.transverse;
         let strips = &self.strips;
-        let strip_virial = self.cells.strips.run(pool, |k| {
-            if transverse {
-                ctx.strip::<true>(&strips[k], &out)
-            } else {
-                ctx.strip::<false>(&strips[k], &out)
-            }
-        });
+        // one batch per task group, not per strip: a new one is cleared (about 25 KB; 1.2 % of
+        // an fdpd-walls step in `memset` when each strip made its own), and what it holds
+        // between strips is never read (`strip`)
+        let strip_virial = self.cells.strips.run(
+            pool,
+            || Box::new(Batch::new()),
+            |b, k| {
+                if transverse {
+                    ctx.strip::<true>(b, &strips[k], &out)
+                } else {
+                    ctx.strip::<false>(b, &strips[k], &out)
+                }
+            },
+        );
         strip_virial.iter().sum()
     }
 }
@@ -947,20 +954,22 @@ impl<'a> PairCtx<'a> {
         }
     }
 
-    /// All listed pairs of a strip, in list order; returns Σ r·F^C.
-    fn strip<const T: bool>(&self, l: &StripList, out: &ForcePtrs) -> f64 {
+    /// All listed pairs of a strip, in list order; returns Σ r·F^C. `b` is scratch: emptied
+    /// here; what an earlier strip left past its pairs is never read as a result, and lanes
+    /// past the batch's pairs take a valid lane's kind pair (`mixed::Params::lanes`).
+    fn strip<const T: bool>(&self, b: &mut Batch, l: &StripList, out: &ForcePtrs) -> f64 {
+        b.p.n = 0;
         #[cfg(target_arch = "x86_64")]
         if self.avx512 {
             // SAFETY: avx512 is set only when the CPU has AVX-512F.
-            return unsafe { self.strip_avx512::<T>(l, out) };
+            return unsafe { self.strip_avx512::<T>(b, l, out) };
         }
         #[cfg(target_arch = "x86_64")]
         if self.simd {
             // SAFETY: simd is set only when the CPU has AVX2.
-            return unsafe { self.strip_avx2::<T>(l, out) };
+            return unsafe { self.strip_avx2::<T>(b, l, out) };
         }
         let mut virial = 0.0;
-        let mut b = Batch::new();
         let (hx, hy) = (0.5 * self.lx, 0.5 * self.ly);
         let mut i = l.i0;
         for g in 0..(l.j.len() - PAD) / LANES {
@@ -974,22 +983,26 @@ impl<'a> PairCtx<'a> {
                 } else {
                     dy
                 };
-                self.push::<T>(&mut b, out, &mut virial, i, j, dx, dy);
+                self.push::<T>(b, out, &mut virial, i, j, dx, dy);
             }
             i += (l.last[g / 64] >> (g % 64)) as usize & 1;
         }
-        self.flush::<T>(&mut b, out, &mut virial);
+        self.flush::<T>(b, out, &mut virial);
         virial
     }
 
     /// `strip` with the AVX2 scan, the whole loop compiled for AVX2 (the scan inlined).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn strip_avx2<const T: bool>(&self, l: &StripList, out: &ForcePtrs) -> f64 {
+    unsafe fn strip_avx2<const T: bool>(
+        &self,
+        b: &mut Batch,
+        l: &StripList,
+        out: &ForcePtrs,
+    ) -> f64 {
         let mut virial = 0.0;
-        let mut b = Batch::new();
-        self.scan_avx2::<T>(&mut b, out, &mut virial, l);
-        self.flush::<T>(&mut b, out, &mut virial);
+        self.scan_avx2::<T>(b, out, &mut virial, l);
+        self.flush::<T>(b, out, &mut virial);
         virial
     }
 
@@ -1194,11 +1207,15 @@ impl PairCtx<'_> {
     /// `strip` with the AVX-512 scan, the whole loop compiled for AVX-512F (the scan inlined).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx512f")]
-    unsafe fn strip_avx512<const T: bool>(&self, l: &StripList, out: &ForcePtrs) -> f64 {
+    unsafe fn strip_avx512<const T: bool>(
+        &self,
+        b: &mut Batch,
+        l: &StripList,
+        out: &ForcePtrs,
+    ) -> f64 {
         let mut virial = 0.0;
-        let mut b = Batch::new();
-        self.scan_avx512::<T>(&mut b, out, &mut virial, l);
-        self.flush::<T>(&mut b, out, &mut virial);
+        self.scan_avx512::<T>(b, out, &mut virial, l);
+        self.flush::<T>(b, out, &mut virial);
         virial
     }
 
