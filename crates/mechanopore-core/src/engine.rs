@@ -7,7 +7,9 @@
 //! 2. the rebuild of the Verlet list where its rule asks for one (`neighbors/verlet.rs`: a
 //!    particle moved more than skin/2 since the last rebuild, measured from the middle of all
 //!    the displacements, or the step is a multiple of `sort_every`), which also sorts the state
-//!    arrays into cell order;
+//!    arrays into cell order. The drift does the rule's first pass as it goes (`Reach`), but
+//!    for the bounce-back's candidates, added here once they have moved, and the second pass
+//!    runs only where the range's corners could fail it;
 //! 3. the forces at the predicted velocities (`integrate/predict.rs`): the list's pair loop
 //!    (`neighbors/verlet.rs`, evaluated by `pairs.rs` with the kernel of `forces/fdpd.rs`), the
 //!    long pairs (`neighbors/long.rs`), the membranes (`membranes/`), the walls and the body
@@ -33,7 +35,7 @@ use crate::error::{invalid_model, invalid_state, Result};
 use crate::forces::wall::WallCtx;
 use crate::forces::{PairParams, WallParams};
 use crate::ids::IdIndex;
-use crate::integrate::drift::Drift;
+use crate::integrate::drift::{Drift, Drifted};
 use crate::integrate::kick::{store_forces, Kick};
 use crate::integrate::predict::{predict, Predictor};
 use crate::membranes::beads::Beads;
@@ -41,7 +43,7 @@ use crate::membranes::{self, bounce, Membrane};
 use crate::model::Model;
 use crate::neighbors::cells::Grid;
 use crate::neighbors::long::{grid_table, LongPairs};
-use crate::neighbors::verlet::{PairSetup, VerletList};
+use crate::neighbors::verlet::{PairSetup, Pos4, Reach, VerletList};
 use crate::neighbors::work::Work;
 use crate::observe::{self, Fields, Thermo};
 use crate::oracle;
@@ -89,7 +91,7 @@ pub struct Engine {
     far_from_walls: Vec<u8>,
     /// The bounce candidates of the next step's drift, when the last step's fused tail has
     /// done it (only between the steps of one `run`).
-    pending: Option<Vec<bounce::Candidate>>,
+    pending: Option<Drifted>,
 }
 
 impl Engine {
@@ -409,8 +411,8 @@ impl Engine {
         let domain = Domain::of(&self.model);
         let has_walls = !self.model.polylines.is_empty();
         let lambda_dt = self.model.lambda * dt;
-        let (candidates, mut fresh) = match self.pending.take() {
-            Some(c) => (c, true),
+        let ((candidates, reach), mut fresh) = match self.pending.take() {
+            Some(d) => (d, true),
             None => (self.drift(domain, false)?, false),
         };
         if self.bouncer.is_active() {
@@ -428,10 +430,23 @@ impl Engine {
                 }
             }
         }
+        // the drift did the rebuild test's first pass but for the bounce-back's candidates
+        let vector = pairs::simd_path() == pairs::SimdPath::Avx512;
+        let reach = reach.map(|q| {
+            candidates.iter().fold(q, |q, c| {
+                let i = c.index as usize;
+                q.join(Reach::of(Pos4::of(&self.st, i..i + 1), domain, vector))
+            })
+        });
         self.step += 1;
         let mut flags_valid = has_walls;
         if self.step.is_multiple_of(self.model.sort_every)
-            || self.list.needs_rebuild(&self.pool, &self.st, domain)
+            || match reach {
+                Some(q) => self
+                    .list
+                    .needs_rebuild_from(&self.pool, &self.st, domain, q),
+                None => self.list.needs_rebuild(&self.pool, &self.st, domain),
+            }
         {
             // the re-sort uses the workspace as scratch: the records are predicted again
             self.rebuild_list(false);
@@ -459,8 +474,9 @@ impl Engine {
     /// The drift that begins step `self.step + 1` (physics.md §3's first line, the crossing
     /// rule and the wall flags); with `tail`, each chunk is first kicked with step
     /// `self.step`'s forces and then predicted for the next step (the fused tail of
-    /// [`Engine::step_once`]). Returns the bounce-back's candidates.
-    fn drift(&mut self, domain: Domain, tail: bool) -> Result<Vec<bounce::Candidate>> {
+    /// [`Engine::step_once`]). Returns the bounce-back's candidates and the rebuild test's
+    /// first pass over the other particles.
+    fn drift(&mut self, domain: Domain, tail: bool) -> Result<Drifted> {
         let dt = self.model.dt;
         self.begin_bounce(domain);
         let wall_velocity: Vec<[f64; 2]> =

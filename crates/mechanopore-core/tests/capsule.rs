@@ -242,3 +242,39 @@ fn the_fused_step_tail_is_the_separate_passes() {
         assert_eq!(fa.sums, fb.sums);
     }
 }
+
+/// The drift does the rebuild test's first pass as it goes, leaving out the bounce-back's
+/// candidates (every particle in an impermeable ring's box), whose displacements the engine
+/// adds once the bounce-back has moved them. A capsule and the fluid inside it, carried at
+/// 8 rc/τ through resting fluid (so that the fast particles are candidates), keep a list
+/// whose forces equal the brute-force oracle's at every step, and the list is rebuilt: a rule
+/// that left the candidates out would not see them move, and would miss their new pairs.
+#[test]
+fn the_rebuild_test_counts_the_bounce_candidates() {
+    use mechanopore_core::membranes::Membrane;
+    let mut m = model(40.0, 30.0, true);
+    m.sort_every = 1000;
+    let mut s = fluid(&m, 3.0, 37);
+    with_capsule(&mut m, &mut s, 20.0, 15.0, 6.0, 40);
+    m.capsules[0].membrane = Membrane::Impermeable;
+    for k in 0..s.len() {
+        let (dx, dy) = (s.x[k] - 20.0, s.y[k] - 15.0);
+        if dx * dx + dy * dy < 6.5 * 6.5 {
+            s.vx[k] += 8.0;
+        }
+    }
+    for steps_a_call in [1, 7] {
+        let mut e = engine(m.clone(), s.clone(), 2);
+        let r0 = e.list_rebuilds();
+        for call in 0..40 / steps_a_call {
+            e.run(steps_a_call).unwrap();
+            assert_forces_are_the_oracles(&mut e, &format!("call {call} of {steps_a_call}"));
+        }
+        assert!(e.membrane_bounces().0 > 0);
+        assert!(
+            e.list_rebuilds() >= r0 + 2,
+            "{} rebuilds",
+            e.list_rebuilds() - r0
+        );
+    }
+}

@@ -31,6 +31,7 @@ use super::StatePtrs;
 use crate::domain::Domain;
 use crate::error::{Error, Result};
 use crate::membranes::bounce::{Bouncer, Candidate};
+use crate::neighbors::verlet::{Pos4, Reach};
 use crate::neighbors::work::Work;
 use crate::pairs::SimdPath;
 use crate::parallel::{pass_chunk, pass_chunks, Pool, SyncPtr};
@@ -41,7 +42,12 @@ use crate::walls::Walls;
 
 /// What one chunk of the drift did: wall crossings, the error that stopped it, the particles
 /// near an impermeable ring (in index order).
-type ChunkResult = (u64, Option<Error>, Vec<Candidate>);
+type ChunkResult = (u64, Option<Error>, Vec<Candidate>, Reach);
+
+/// What a drift returns: the bounce-back's candidates in index order, and the rebuild test's
+/// first pass over every other particle (`None` without reference positions): the engine adds
+/// the candidates' displacements once the bounce-back has moved them.
+pub(crate) type Drifted = (Vec<Candidate>, Option<Reach>);
 
 /// The constants of one drift.
 pub(crate) struct Drift<'a> {
@@ -249,12 +255,7 @@ impl Drift<'_> {
     /// Moves every particle of `st`; returns the candidates of the membrane bounce-back in index
     /// order. The wall crossings are added to `crossings`, chunk by chunk in index order, up to
     /// and including a chunk that stopped on an error.
-    pub(crate) fn run(
-        &self,
-        pool: &Pool,
-        st: &mut State,
-        crossings: &mut u64,
-    ) -> Result<Vec<Candidate>> {
+    pub(crate) fn run(&self, pool: &Pool, st: &mut State, crossings: &mut u64) -> Result<Drifted> {
         self.run_with(pool, st, crossings, |_, _| {}, |_, _| {})
     }
 
@@ -269,7 +270,7 @@ impl Drift<'_> {
         crossings: &mut u64,
         (kick, pred): (&Kick, &Predictor),
         w: &mut Work,
-    ) -> Result<Vec<Candidate>> {
+    ) -> Result<Drifted> {
         let n = st.len();
         // the slots hold the step's forces (and the records have the state's length)
         assert!(
@@ -301,7 +302,7 @@ impl Drift<'_> {
         crossings: &mut u64,
         before: B,
         after: A,
-    ) -> Result<Vec<Candidate>>
+    ) -> Result<Drifted>
     where
         B: Fn(&StatePtrs, std::ops::Range<usize>) + Sync,
         A: Fn(&StatePtrs, std::ops::Range<usize>) + Sync,
@@ -324,6 +325,22 @@ impl Drift<'_> {
         let n = st.len();
         let p = StatePtrs::new(st);
         let ids = &st.id;
+        // the rebuild test's first pass, chunk by chunk once a chunk has drifted (its
+        // references are read only; its positions are this chunk's to read)
+        let refs = st.x_ref.len() == n && st.y_ref.len() == n;
+        let (xr, yr) = (&st.x_ref, &st.y_ref);
+        let vector_reach = path == SimdPath::Avx512 && path.supported();
+        let reach_of = |r: std::ops::Range<usize>| {
+            // SAFETY: r lies in the running chunk, which no other task touches.
+            let (x, y) = unsafe { (&*p.x.slice(r.clone()), &*p.y.slice(r.clone())) };
+            let pos = Pos4 {
+                x,
+                y,
+                xr: &xr[r.clone()],
+                yr: &yr[r],
+            };
+            Reach::of(pos, domain, vector_reach)
+        };
         // the vector drift's constants, where the path has one and the CPU has the path
         #[cfg(target_arch = "x86_64")]
         let plain = {
@@ -494,7 +511,7 @@ impl Drift<'_> {
                             let k = i + l;
                             if mask >> l & 1 == 0 {
                                 if let Some(e) = scalar(k, &mut crossed, &mut near) {
-                                    return (crossed, Some(e), near);
+                                    return (crossed, Some(e), near, Reach::NONE);
                                 }
                                 continue;
                             }
@@ -519,22 +536,35 @@ impl Drift<'_> {
                     }
                 }
                 if let Some(e) = scalar(i, &mut crossed, &mut near) {
-                    return (crossed, Some(e), near);
+                    return (crossed, Some(e), near, Reach::NONE);
                 }
                 i += 1;
             }
+            // every particle of the chunk but the candidates (in index order), which the
+            // bounce-back may still move
+            let mut reach = Reach::NONE;
+            if refs {
+                let mut from = range.start;
+                for c in &near {
+                    reach = reach.join(reach_of(from..c.index as usize));
+                    from = c.index as usize + 1;
+                }
+                reach = reach.join(reach_of(from..range.end));
+            }
             after(&p, range);
-            (crossed, None, near)
+            (crossed, None, near, reach)
         });
         let mut candidates = Vec::new();
-        for (c, err, near) in results {
+        let mut reach = Reach::NONE;
+        for (c, err, near, q) in results {
             *crossings += c;
             if let Some(e) = err {
                 return Err(e);
             }
             candidates.extend(near);
+            reach = reach.join(q);
         }
-        Ok(candidates)
+        Ok((candidates, refs.then_some(reach)))
     }
 }
 
@@ -584,6 +614,13 @@ mod tests {
             };
             push_particle(&mut st, x.rem_euclid(300.0), y, kick, &mut rnd);
         }
+        // reference positions a little away (a list rebuilt a few steps ago), some across the
+        // seam, so that the rebuild test's first pass has something to measure
+        for k in 0..st.len() {
+            let (u, w) = (rnd() - 0.5, rnd() - 0.5);
+            st.x_ref.push((st.x[k] + 0.4 * u).rem_euclid(300.0));
+            st.y_ref.push(st.y[k] + 0.4 * w);
+        }
         (walls, Domain::of(&model), st)
     }
 
@@ -592,7 +629,7 @@ mod tests {
         domain: Domain,
         st: &mut State,
         path: SimdPath,
-    ) -> Result<(u64, Vec<u8>, Vec<Candidate>)> {
+    ) -> Result<(u64, Vec<u8>, Drifted)> {
         let has_walls = !walls.quiet().is_empty() && !domain.periodic_y;
         let mut far = vec![7u8; st.len()];
         let bouncer = Bouncer::default();
@@ -611,8 +648,8 @@ mod tests {
         };
         let mut crossings = 0;
         let pool = Pool::new(2).unwrap();
-        let c = d.run(&pool, st, &mut crossings)?;
-        Ok((crossings, far, c))
+        let drifted = d.run(&pool, st, &mut crossings)?;
+        Ok((crossings, far, drifted))
     }
 
     /// The vector paths this CPU has and the environment allows.
@@ -639,9 +676,15 @@ mod tests {
                 let ra = drift(&walls, domain, &mut a, SimdPath::Scalar);
                 let rb = drift(&walls, domain, &mut b, path);
                 match (ra, rb) {
-                    (Ok((ca, fa, _)), Ok((cb, fb, _))) => {
+                    (Ok((ca, fa, (_, qa))), Ok((cb, fb, (_, qb)))) => {
                         assert_eq!(ca, cb, "crossings, kick {kick}, {path:?}");
                         assert_eq!(fa, fb, "far flags, kick {kick}, {path:?}");
+                        // the first pass of the rebuild test, as it goes, is the whole
+                        // state's (no membrane here, so no candidate is left out)
+                        let whole = Reach::of(Pos4::of(&a, 0..a.len()), domain, false);
+                        assert_eq!(qa, Some(whole), "kick {kick}");
+                        assert_eq!(qb, Some(whole), "kick {kick}, {path:?}");
+                        assert!(whole.m > 0.01 && whole.r[0] < -0.1 && whole.r[1] > 0.1);
                         assert!(fa.iter().all(|&f| f <= 1));
                         if kick == 4.0 {
                             assert!(ca > 0, "some particles cross a wall");
@@ -701,7 +744,11 @@ mod tests {
                 let ra = drift(&walls, domain, &mut a, SimdPath::Scalar);
                 let rb = drift(&walls, domain, &mut b, path);
                 match (ra, rb) {
-                    (Ok((ca, _, _)), Ok((cb, _, _))) => assert_eq!((ca, cb), (0, 0)),
+                    (Ok((ca, _, (_, qa))), Ok((cb, _, (_, qb)))) => {
+                        assert_eq!((ca, cb), (0, 0));
+                        // no reference positions here: no first pass
+                        assert_eq!((qa, qb), (None, None));
+                    }
                     (Err(ea), Err(eb)) => {
                         assert_eq!(ea, eb);
                         assert!(kick >= 90.0, "only the largest kick blows up: {ea:?}");

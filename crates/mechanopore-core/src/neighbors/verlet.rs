@@ -124,15 +124,11 @@ pub(crate) struct VerletList {
 /// The CPU has AVX-512F.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn pass_avx512(
-    st: &State,
-    d: Domain,
-    range: std::ops::Range<usize>,
-    s: [f64; 2],
-) -> (f64, [f64; 4], usize) {
+unsafe fn pass_avx512(p: Pos4, d: Domain, s: [f64; 2]) -> (f64, [f64; 4], usize) {
     use std::arch::x86_64::*;
-    let n = st.len();
-    assert!(range.end <= n && st.x_ref.len() == n && st.y_ref.len() == n && st.y.len() == n);
+    let Pos4 { x, y, xr, yr } = p;
+    let n = x.len();
+    assert!(y.len() == n && xr.len() == n && yr.len() == n);
     let img = |v: __m512d, l: f64| {
         let (lv, h) = (_mm512_set1_pd(l), _mm512_set1_pd(0.5 * l));
         let hi = _mm512_cmp_pd_mask::<_CMP_GT_OQ>(v, h);
@@ -147,12 +143,12 @@ unsafe fn pass_avx512(
         _mm512_set1_pd(f64::NEG_INFINITY),
     );
     let (mut y0, mut y1) = (x0, x1);
-    let mut i = range.start;
-    while i + 8 <= range.end {
-        // SAFETY: i + 8 <= range.end <= n, the length of every array read.
+    let mut i = 0;
+    while i + 8 <= n {
+        // SAFETY: i + 8 <= n, the length of every slice read.
         let ld = |a: &[f64]| _mm512_loadu_pd(a.as_ptr().add(i));
-        let dx = img(_mm512_sub_pd(ld(&st.x), ld(&st.x_ref)), d.lx);
-        let dy = _mm512_sub_pd(ld(&st.y), ld(&st.y_ref));
+        let dx = img(_mm512_sub_pd(ld(x), ld(xr)), d.lx);
+        let dy = _mm512_sub_pd(ld(y), ld(yr));
         let dy = if d.periodic_y { img(dy, d.ly) } else { dy };
         let (ex, ey) = (_mm512_sub_pd(dx, sx), _mm512_sub_pd(dy, sy));
         m = _mm512_max_pd(
@@ -170,6 +166,101 @@ unsafe fn pass_avx512(
         _mm512_reduce_max_pd(y1),
     ];
     (_mm512_reduce_max_pd(m), r, i)
+}
+
+/// The positions and the reference positions of some particles (slices of one length).
+#[derive(Clone, Copy)]
+pub(crate) struct Pos4<'a> {
+    pub(crate) x: &'a [f64],
+    pub(crate) y: &'a [f64],
+    pub(crate) xr: &'a [f64],
+    pub(crate) yr: &'a [f64],
+}
+
+impl<'a> Pos4<'a> {
+    /// The particles `r` of `st` (which has reference positions).
+    pub(crate) fn of(st: &'a State, r: std::ops::Range<usize>) -> Pos4<'a> {
+        Pos4 {
+            x: &st.x[r.clone()],
+            y: &st.y[r.clone()],
+            xr: &st.x_ref[r.clone()],
+            yr: &st.y_ref[r],
+        }
+    }
+
+    /// Particle k's displacement since the rebuild (the minimum image across periodic sides).
+    #[inline(always)]
+    fn disp(&self, k: usize, d: Domain) -> (f64, f64) {
+        let dx = image(self.x[k] - self.xr[k], d.lx, 0.5 * d.lx);
+        let dy = self.y[k] - self.yr[k];
+        let dy = if d.periodic_y {
+            image(dy, d.ly, 0.5 * d.ly)
+        } else {
+            dy
+        };
+        (dx, dy)
+    }
+}
+
+/// The first pass of the rebuild test over some particles: the largest squared displacement
+/// since the rebuild (`m`, the plain rule's), and the displacements' range (min dx, max dx,
+/// min dy, max dy). Joined by max and min, which are exact and do not depend on the order, so
+/// the whole system's reach is the same however its particles were split (by chunks, threads,
+/// or by the drift around the bounce-back's candidates).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub(crate) struct Reach {
+    pub(crate) m: f64,
+    pub(crate) r: [f64; 4],
+}
+
+impl Reach {
+    /// Of no particle.
+    pub(crate) const NONE: Reach = Reach {
+        m: 0.0,
+        r: [
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ],
+    };
+
+    /// Of the particles of both.
+    pub(crate) fn join(self, q: Reach) -> Reach {
+        let r = self.r;
+        Reach {
+            m: self.m.max(q.m),
+            r: [
+                r[0].min(q.r[0]),
+                r[1].max(q.r[1]),
+                r[2].min(q.r[2]),
+                r[3].max(q.r[3]),
+            ],
+        }
+    }
+
+    /// Of the particles `p`; `vector`: eight at a time (the CPU must have AVX-512F), the same
+    /// values as one at a time (up to the sign of a zero, which no use can see).
+    pub(crate) fn of(p: Pos4, d: Domain, vector: bool) -> Reach {
+        let mut q = Reach::NONE;
+        let mut start = 0;
+        #[cfg(target_arch = "x86_64")]
+        if vector {
+            // SAFETY: the caller says the CPU has AVX-512F; the slices' lengths are checked
+            // inside.
+            let (m, r, done) = unsafe { pass_avx512(p, d, [0.0; 2]) };
+            (q, start) = (Reach { m, r }, done);
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = vector;
+        for k in start..p.x.len() {
+            let (dx, dy) = p.disp(k, d);
+            let r = q.r;
+            q.m = q.m.max(dx * dx + dy * dy);
+            q.r = [r[0].min(dx), r[1].max(dx), r[2].min(dy), r[3].max(dy)];
+        }
+        q
+    }
 }
 
 /// The minimum image of a coordinate difference `d` in (−l, l) (`h` = l/2).
@@ -234,70 +325,57 @@ impl VerletList {
         if st.x_ref.len() != n || self.strips.is_empty() {
             return true;
         }
-        let (hx, hy) = (0.5 * d.lx, 0.5 * d.ly);
-        let periodic_y = d.periodic_y;
-        let disp = |i: usize| {
-            let dx = image(st.x[i] - st.x_ref[i], d.lx, hx);
-            let dy = st.y[i] - st.y_ref[i];
-            let dy = if periodic_y { image(dy, d.ly, hy) } else { dy };
-            (dx, dy)
-        };
-        // first the plain rule (s = 0) and the displacements' range along each axis, as
-        // (min dx, max dx, min dy, max dy); min and max are exact and do not depend on the
-        // order of the reduction (so neither on the thread count)
-        const NONE: [f64; 4] = [
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-        ];
-        let join = |r: [f64; 4], q: [f64; 4]| {
-            [
-                r[0].min(q[0]),
-                r[1].max(q[1]),
-                r[2].min(q[2]),
-                r[3].max(q[3]),
-            ]
-        };
-        #[cfg(target_arch = "x86_64")]
-        let avx512 = pairs::simd_path() == pairs::SimdPath::Avx512;
-        let first = pool.map(pass_chunks(n), |c| {
-            let (mut m, mut r) = (0.0f64, NONE);
-            let mut range = pass_chunk(c, n);
-            #[cfg(target_arch = "x86_64")]
-            if avx512 {
-                // SAFETY: the CPU has AVX-512F; the range lies in the arrays (asserted inside).
-                let (mv, rv, done) = unsafe { pass_avx512(st, d, range.clone(), [0.0; 2]) };
-                (m, r) = (mv, rv);
-                range.start = done;
-            }
-            for i in range {
-                let (dx, dy) = disp(i);
-                m = m.max(dx * dx + dy * dy);
-                r = join(r, [dx, dx, dy, dy]);
-            }
-            (m, r)
-        });
-        let (m, r) = first
+        // first the plain rule (s = 0) and the displacements' range along each axis
+        let vector = pairs::simd_path() == pairs::SimdPath::Avx512;
+        let reach = pool
+            .map(pass_chunks(n), |c| {
+                Reach::of(Pos4::of(st, pass_chunk(c, n)), d, vector)
+            })
             .into_iter()
-            .fold((0.0f64, NONE), |(m, r), (mq, q)| (m.max(mq), join(r, q)));
-        if m <= self.rebuild_disp2 {
+            .fold(Reach::NONE, Reach::join);
+        self.needs_rebuild_from(pool, st, d, reach)
+    }
+
+    /// [`VerletList::needs_rebuild`] with its first pass done: `reach` is every particle's (the
+    /// drift computes it as it goes, `integrate/drift.rs`). The second pass measures from the
+    /// middle (mx, my) of the range; it is skipped where no particle can fail it: the largest
+    /// |fl(dx − mx)| over a range [r0, r1] is max(fl(r1 − mx), fl(mx − r0)), since rounding is
+    /// monotone, and so is the pass's fl(fl(ex²) + fl(ey²)), so that value of the range's
+    /// corners bounds every particle's. Below the threshold the pass would answer no, so the
+    /// decision is the same bit for bit.
+    pub(crate) fn needs_rebuild_from(
+        &self,
+        pool: &Pool,
+        st: &State,
+        d: Domain,
+        reach: Reach,
+    ) -> bool {
+        let n = st.len();
+        if st.x_ref.len() != n || self.strips.is_empty() {
+            return true;
+        }
+        if reach.m <= self.rebuild_disp2 {
             return false;
         }
         // then from the middle of the range
+        let r = reach.r;
         let (mx, my) = (0.5 * (r[0] + r[1]), 0.5 * (r[2] + r[3]));
+        let (ax, ay) = ((r[1] - mx).max(mx - r[0]), (r[3] - my).max(my - r[2]));
+        if ax * ax + ay * ay <= self.rebuild_disp2 {
+            return false;
+        }
+        let vector = pairs::simd_path() == pairs::SimdPath::Avx512;
         let max = pool.map(pass_chunks(n), |c| {
-            let mut m = 0.0f64;
-            let mut range = pass_chunk(c, n);
+            let p = Pos4::of(st, pass_chunk(c, n));
+            let (mut m, mut start) = (0.0f64, 0);
             #[cfg(target_arch = "x86_64")]
-            if avx512 {
-                // SAFETY: as in the first pass.
-                let (mv, _, done) = unsafe { pass_avx512(st, d, range.clone(), [mx, my]) };
-                m = mv;
-                range.start = done;
+            if vector {
+                // SAFETY: the CPU has AVX-512F; the slices' lengths are checked inside.
+                let (mv, _, done) = unsafe { pass_avx512(p, d, [mx, my]) };
+                (m, start) = (mv, done);
             }
-            for i in range {
-                let (dx, dy) = disp(i);
+            for k in start..p.x.len() {
+                let (dx, dy) = p.disp(k, d);
                 let (dx, dy) = (dx - mx, dy - my);
                 m = m.max(dx * dx + dy * dy);
             }
@@ -1565,7 +1643,8 @@ mod tests {
                     r = [r[0].min(dx), r[1].max(dx), r[2].min(dy), r[3].max(dy)];
                 }
                 // SAFETY: the CPU has AVX-512F (checked above).
-                let (mv, rv, done) = unsafe { pass_avx512(&st, d, a..b, [0.0; 2]) };
+                let (mv, rv, done) = unsafe { pass_avx512(Pos4::of(&st, a..b), d, [0.0; 2]) };
+                let done = a + done;
                 let (mut mv, mut rv) = (mv, rv);
                 for i in done..b {
                     let dx = image(st.x[i] - st.x_ref[i], d.lx, hx);
@@ -1577,6 +1656,11 @@ mod tests {
                 assert_eq!(mv, m, "{a}..{b}, periodic y {periodic_y}");
                 assert_eq!(rv, r, "{a}..{b}, periodic y {periodic_y}");
                 assert!(done <= b && (b - done) < 8 && (done - a) % 8 == 0);
+                // Reach::of, vector and scalar, is the same
+                for vector in [false, true] {
+                    let q = Reach::of(Pos4::of(&st, a..b), d, vector);
+                    assert_eq!((q.m, q.r), (m, r), "Reach::of, vector {vector}");
+                }
                 // the second pass: from the middle of the range
                 let s = [0.5 * (r[0] + r[1]), 0.5 * (r[2] + r[3])];
                 let from_middle = |i: usize| {
@@ -1587,14 +1671,115 @@ mod tests {
                 };
                 let m2 = (a..b).map(from_middle).fold(0.0, f64::max);
                 // SAFETY: as above.
-                let (mv2, _, done) = unsafe { pass_avx512(&st, d, a..b, s) };
-                let mv2 = (done..b).map(from_middle).fold(mv2, f64::max);
+                let (mv2, _, done) = unsafe { pass_avx512(Pos4::of(&st, a..b), d, s) };
+                let mv2 = (a + done..b).map(from_middle).fold(mv2, f64::max);
                 assert_eq!(mv2, m2, "second pass, {a}..{b}, periodic y {periodic_y}");
             }
             assert!(
                 wrapped > 10,
                 "some displacements cross the x seam: {wrapped}"
             );
+        }
+    }
+
+    /// The rebuild decision with the drift's first pass (`needs_rebuild_from`, which also skips
+    /// the second pass where the range's corners cannot fail it) is the rule's, computed here
+    /// from scratch: for displacements that fill a box of half-width a around an offset
+    /// (corners included, some across the x seam) and for a sheared fluid, with a swept across
+    /// the threshold on both sides, in periodic and walled boxes; with the first pass joined
+    /// from uneven pieces, and on the scalar and the vector pass. Both outcomes occur, and
+    /// some decisions are taken by the corner bound alone.
+    #[test]
+    fn the_rebuild_decision_from_the_drifts_first_pass_is_the_rules() {
+        for periodic_y in [true, false] {
+            let model = Model::paper_fluid(24.0, 12.0, periodic_y, Vec::new());
+            let d = Domain::of(&model);
+            let mut rnd = crate::testing::uniform(41);
+            let mut st = State::default();
+            for k in 0..864 {
+                st.x.push(24.0 * rnd());
+                st.y.push(0.5 + 11.0 * rnd());
+                for v in [&mut st.vx, &mut st.vy, &mut st.spin] {
+                    v.push(0.0);
+                }
+                for v in [&mut st.fx, &mut st.fy, &mut st.torque] {
+                    v.push(0.0);
+                }
+                st.id.push(k);
+                st.kind.push(0);
+            }
+            let pool = Pool::new(2).unwrap();
+            let mut list = VerletList::new(&model);
+            let (mut order, mut scratch) = (vec![0; st.len()], vec![0.0; st.len()]);
+            list.rebuild(&pool, 2, &mut st, false, true, &mut scratch, &mut order);
+            let (x0, y0) = (st.x.clone(), st.y.clone());
+            let thr = list.rebuild_disp2;
+            let half = thr.sqrt();
+            let n = st.len();
+            let (mut yes, mut no, mut by_corners) = (0, 0, 0);
+            for pattern in 0..2 {
+                for step in 0..60 {
+                    // the corner distance of the box from 0.9 to 1.1 times the threshold's
+                    let a = half / 2f64.sqrt() * (0.9 + 0.2 * step as f64 / 59.0);
+                    let off = (0.37 * a, -0.21 * a);
+                    for k in 0..n {
+                        let (u, w) = match (pattern, k % 7) {
+                            // the corners themselves
+                            (0, 0) => (
+                                if k % 2 == 0 { 1.0 } else { -1.0 },
+                                if k % 4 < 2 { 1.0 } else { -1.0 },
+                            ),
+                            (0, _) => (2.0 * rnd() - 1.0, 2.0 * rnd() - 1.0),
+                            // a shear along x by y, thermal along y
+                            _ => (y0[k] / 6.0 - 1.0, 0.1 * (2.0 * rnd() - 1.0)),
+                        };
+                        st.x[k] = (x0[k] + off.0 + a * u).rem_euclid(24.0);
+                        st.y[k] = y0[k] + off.1 + a * w;
+                    }
+                    // the rule from scratch
+                    let disp: Vec<(f64, f64)> =
+                        (0..n).map(|k| Pos4::of(&st, 0..n).disp(k, d)).collect();
+                    let m = disp.iter().map(|(x, y)| x * x + y * y).fold(0.0, f64::max);
+                    let want = m > thr && {
+                        let lo = |f: fn(&(f64, f64)) -> f64| {
+                            disp.iter().map(f).fold(f64::INFINITY, f64::min)
+                        };
+                        let hi = |f: fn(&(f64, f64)) -> f64| {
+                            disp.iter().map(f).fold(f64::NEG_INFINITY, f64::max)
+                        };
+                        let mx = 0.5 * (lo(|p| p.0) + hi(|p| p.0));
+                        let my = 0.5 * (lo(|p| p.1) + hi(|p| p.1));
+                        disp.iter()
+                            .map(|(x, y)| (x - mx) * (x - mx) + (y - my) * (y - my))
+                            .fold(0.0, f64::max)
+                            > thr
+                    };
+                    assert_eq!(list.needs_rebuild(&pool, &st, d), want, "a {a}");
+                    for vector in [false, true] {
+                        if vector && pairs::best_simd_path() < pairs::SimdPath::Avx512 {
+                            continue;
+                        }
+                        // the first pass in uneven pieces, as the drift leaves it
+                        let cut = [0, 5, 13, 300, 301, n];
+                        let reach = cut
+                            .windows(2)
+                            .map(|w| Reach::of(Pos4::of(&st, w[0]..w[1]), d, vector))
+                            .fold(Reach::NONE, Reach::join);
+                        assert_eq!(list.needs_rebuild_from(&pool, &st, d, reach), want, "a {a}");
+                    }
+                    let r = Reach::of(Pos4::of(&st, 0..n), d, false).r;
+                    let (mx, my) = (0.5 * (r[0] + r[1]), 0.5 * (r[2] + r[3]));
+                    let (ax, ay) = ((r[1] - mx).max(mx - r[0]), (r[3] - my).max(my - r[2]));
+                    by_corners += (m > thr && ax * ax + ay * ay <= thr) as usize;
+                    if want {
+                        yes += 1;
+                    } else {
+                        no += 1;
+                    }
+                }
+            }
+            assert!(yes > 10 && no > 10, "{yes} rebuilds, {no} not");
+            assert!(by_corners > 5, "{by_corners} decisions by the corner bound");
         }
     }
 
