@@ -93,23 +93,26 @@ struct Plain<'a> {
     open: bool,
 }
 
-/// Drifts particles `i..i + 8` into `nx`, `ny` (writing nothing else) and returns the mask of
-/// the lanes that are the plain case of the module docs: their `nx`, `ny` are the scalar
-/// code's; the others' are to be ignored (the caller runs the scalar code on them).
+/// What the vector drift of a group gives: each lane's new position and far flag (of the
+/// first four or eight lanes).
+#[cfg(target_arch = "x86_64")]
+#[derive(Default)]
+struct Group {
+    x: [f64; 8],
+    y: [f64; 8],
+    far: [u8; 8],
+}
+
+/// Drifts particles `i..i + 8` into `out` (writing nothing else) and returns the mask of
+/// the lanes that are the plain case of the module docs: their positions and far flags are
+/// the scalar code's; the others' are to be ignored (the caller runs the scalar code on them).
 ///
 /// # Safety
 /// The CPU has AVX-512F; `i + 8` is at most the length of every array of `p`, and no other
 /// task writes these indices.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn drift8(
-    c: &Plain,
-    p: &StatePtrs,
-    i: usize,
-    nx: &mut [f64; 8],
-    ny: &mut [f64; 8],
-    far: &mut [u8; 8],
-) -> u8 {
+unsafe fn drift8(c: &Plain, p: &StatePtrs, i: usize, out: &mut Group) -> u8 {
     use std::arch::x86_64::*;
     let ld = |a: SyncPtr<f64>| _mm512_loadu_pd(a.at(i));
     let (x, y, vx, vy, fx, fy) = (ld(p.x), ld(p.y), ld(p.vx), ld(p.vy), ld(p.fx), ld(p.fy));
@@ -137,8 +140,8 @@ unsafe fn drift8(
         & _mm512_cmp_pd_mask::<_CMP_LT_OQ>(px, _mm512_set1_pd(c.lx))
         & _mm512_cmp_pd_mask::<_CMP_GE_OQ>(py, y_lo)
         & y_in;
-    _mm512_storeu_pd(nx.as_mut_ptr(), px);
-    _mm512_storeu_pd(ny.as_mut_ptr(), py);
+    _mm512_storeu_pd(out.x.as_mut_ptr(), px);
+    _mm512_storeu_pd(out.y.as_mut_ptr(), py);
     if c.open || ok == 0 {
         return ok;
     }
@@ -155,7 +158,7 @@ unsafe fn drift8(
     let q = _mm256_i32gather_epi32::<4>(c.quiet.as_ptr(), cell);
     // the FAR bit of each lane as a byte (0 or 1), the CALM bit as the mask
     let f = _mm512_cvtepi32_epi8(_mm512_zextsi256_si512(_mm256_srli_epi32::<1>(q)));
-    _mm_storel_epi64(far.as_mut_ptr() as *mut __m128i, f);
+    _mm_storel_epi64(out.far.as_mut_ptr() as *mut __m128i, f);
     let calm = _mm256_and_si256(q, _mm256_set1_epi32(CALM));
     ok & !(_mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(calm, zero))) as u8)
 }
@@ -167,14 +170,7 @@ unsafe fn drift8(
 /// writes these indices.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn drift4(
-    c: &Plain,
-    p: &StatePtrs,
-    i: usize,
-    nx: &mut [f64; 8],
-    ny: &mut [f64; 8],
-    far: &mut [u8; 8],
-) -> u8 {
+unsafe fn drift4(c: &Plain, p: &StatePtrs, i: usize, out: &mut Group) -> u8 {
     use std::arch::x86_64::*;
     let ld = |a: SyncPtr<f64>| _mm256_loadu_pd(a.at(i));
     let (x, y, vx, vy, fx, fy) = (ld(p.x), ld(p.y), ld(p.vx), ld(p.vy), ld(p.fx), ld(p.fy));
@@ -207,8 +203,8 @@ unsafe fn drift4(
         and(_mm256_cmp_pd::<_CMP_LT_OQ>(px, _mm256_set1_pd(c.lx)), y_in),
     );
     let ok = _mm256_movemask_pd(ok) as u8;
-    _mm256_storeu_pd(nx.as_mut_ptr(), px);
-    _mm256_storeu_pd(ny.as_mut_ptr(), py);
+    _mm256_storeu_pd(out.x.as_mut_ptr(), px);
+    _mm256_storeu_pd(out.y.as_mut_ptr(), py);
     if c.open || ok == 0 {
         return ok;
     }
@@ -224,30 +220,23 @@ unsafe fn drift4(
     // the FAR bit of each lane as a byte (bytes 0, 4, 8, 12 of q >> 1 packed), CALM as the mask
     let bytes = _mm_setr_epi8(0, 4, 8, 12, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1);
     let f = _mm_shuffle_epi8(_mm_srli_epi32::<1>(q), bytes);
-    far[..4].copy_from_slice(&(_mm_cvtsi128_si32(f) as u32).to_le_bytes());
+    out.far[..4].copy_from_slice(&(_mm_cvtsi128_si32(f) as u32).to_le_bytes());
     let calm = _mm_and_si128(q, _mm_set1_epi32(CALM));
     ok & !(_mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(calm, zero))) as u8)
 }
 
-/// `drift8` or `drift4`, by `c.lanes`: the first `c.lanes` entries of `nx`, `ny`.
+/// `drift8` or `drift4`, by `c.lanes`: the first `c.lanes` lanes of `out`.
 ///
 /// # Safety
 /// The CPU has the path's features (AVX-512F for 8 lanes, AVX2 for 4); `i + c.lanes` is at
 /// most the length of every array of `p`, and no other task writes these indices.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-unsafe fn drift_plain(
-    c: &Plain,
-    p: &StatePtrs,
-    i: usize,
-    nx: &mut [f64; 8],
-    ny: &mut [f64; 8],
-    far: &mut [u8; 8],
-) -> u8 {
+unsafe fn drift_plain(c: &Plain, p: &StatePtrs, i: usize, out: &mut Group) -> u8 {
     if c.lanes == 8 {
-        drift8(c, p, i, nx, ny, far)
+        drift8(c, p, i, out)
     } else {
-        drift4(c, p, i, nx, ny, far)
+        drift4(c, p, i, out)
     }
 }
 
@@ -489,19 +478,19 @@ impl Drift<'_> {
                 if let Some(q) = &plain {
                     let w = q.lanes;
                     if i + w <= range.end {
-                        let (mut nx8, mut ny8, mut far8) = ([0.0; 8], [0.0; 8], [0u8; 8]);
+                        let mut g = Group::default();
                         // SAFETY: `plain` is set only on a vector path the CPU has, with its
                         // lane count; i..i + w lies in this chunk, whose indices no other chunk
                         // touches.
-                        let mask = unsafe { drift_plain(q, &p, i, &mut nx8, &mut ny8, &mut far8) };
+                        let mask = unsafe { drift_plain(q, &p, i, &mut g) };
                         if u32::from(mask) == (1u32 << w) - 1 && !bouncing {
                             // all plain, no membrane to bounce off: the group at once
                             // SAFETY: as above; far has n entries.
                             unsafe {
-                                p.x.slice(i..i + w).copy_from_slice(&nx8[..w]);
-                                p.y.slice(i..i + w).copy_from_slice(&ny8[..w]);
+                                p.x.slice(i..i + w).copy_from_slice(&g.x[..w]);
+                                p.y.slice(i..i + w).copy_from_slice(&g.y[..w]);
                                 if let Some(far) = far {
-                                    far.slice(i..i + w).copy_from_slice(&far8[..w]);
+                                    far.slice(i..i + w).copy_from_slice(&g.far[..w]);
                                 }
                             }
                             i += w;
@@ -517,17 +506,17 @@ impl Drift<'_> {
                             }
                             // SAFETY: as above; far has n entries.
                             unsafe {
-                                if bouncing && bouncer.near(nx8[l], ny8[l]) {
+                                if bouncing && bouncer.near(g.x[l], g.y[l]) {
                                     near.push(Candidate {
                                         index: k as u32,
                                         x0: *p.x.at(k),
                                         y0: *p.y.at(k),
                                     });
                                 }
-                                *p.x.at(k) = nx8[l];
-                                *p.y.at(k) = ny8[l];
+                                *p.x.at(k) = g.x[l];
+                                *p.y.at(k) = g.y[l];
                                 if let Some(far) = far {
-                                    *far.at(k) = far8[l];
+                                    *far.at(k) = g.far[l];
                                 }
                             }
                         }

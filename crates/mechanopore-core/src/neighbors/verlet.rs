@@ -1682,6 +1682,24 @@ mod tests {
         }
     }
 
+    /// Particles of kind 0 at rest at `positions`, identifiers in order.
+    fn at_rest(positions: impl Iterator<Item = (f64, f64)>) -> State {
+        let mut st = State::default();
+        for (k, (x, y)) in positions.enumerate() {
+            st.x.push(x);
+            st.y.push(y);
+            for v in [&mut st.vx, &mut st.vy, &mut st.spin] {
+                v.push(0.0);
+            }
+            for v in [&mut st.fx, &mut st.fy, &mut st.torque] {
+                v.push(0.0);
+            }
+            st.id.push(k as u32);
+            st.kind.push(0);
+        }
+        st
+    }
+
     /// The rebuild decision with the drift's first pass (`needs_rebuild_from`, which also skips
     /// the second pass where the range's corners cannot fail it) is the rule's, computed here
     /// from scratch: for displacements that fill a box of half-width a around an offset
@@ -1695,19 +1713,7 @@ mod tests {
             let model = Model::paper_fluid(24.0, 12.0, periodic_y, Vec::new());
             let d = Domain::of(&model);
             let mut rnd = crate::testing::uniform(41);
-            let mut st = State::default();
-            for k in 0..864 {
-                st.x.push(24.0 * rnd());
-                st.y.push(0.5 + 11.0 * rnd());
-                for v in [&mut st.vx, &mut st.vy, &mut st.spin] {
-                    v.push(0.0);
-                }
-                for v in [&mut st.fx, &mut st.fy, &mut st.torque] {
-                    v.push(0.0);
-                }
-                st.id.push(k);
-                st.kind.push(0);
-            }
+            let mut st = at_rest((0..864).map(|_| (24.0 * rnd(), 0.5 + 11.0 * rnd())));
             let pool = Pool::new(2).unwrap();
             let mut list = VerletList::new(&model);
             let (mut order, mut scratch) = (vec![0; st.len()], vec![0.0; st.len()]);
@@ -1790,19 +1796,7 @@ mod tests {
     fn the_padding_is_the_last_particle() {
         let model = Model::paper_fluid(24.0, 12.0, true, Vec::new());
         let mut rnd = crate::testing::uniform(3);
-        let mut st = State::default();
-        for k in 0..864 {
-            st.x.push(24.0 * rnd());
-            st.y.push(12.0 * rnd());
-            for v in [&mut st.vx, &mut st.vy, &mut st.spin] {
-                v.push(0.0);
-            }
-            for v in [&mut st.fx, &mut st.fy, &mut st.torque] {
-                v.push(0.0);
-            }
-            st.id.push(k);
-            st.kind.push(0);
-        }
+        let mut st = at_rest((0..864).map(|_| (24.0 * rnd(), 12.0 * rnd())));
         let pool = Pool::new(1).unwrap();
         let mut list = VerletList::new(&model);
         let mut order = vec![0; st.len()];
