@@ -1552,19 +1552,7 @@ mod tests {
         ));
         for (lx, ly, periodic_y, p) in boxes {
             let model = Model::paper_fluid(lx, ly, periodic_y, Vec::new());
-            let mut st = State::default();
-            for (k, &(x, y)) in p.iter().enumerate() {
-                st.x.push(x);
-                st.y.push(y);
-                for v in [&mut st.vx, &mut st.vy, &mut st.spin] {
-                    v.push(0.0);
-                }
-                for v in [&mut st.fx, &mut st.fy, &mut st.torque] {
-                    v.push(0.0);
-                }
-                st.id.push(k as u32);
-                st.kind.push(0);
-            }
+            let st = at_rest(p.iter().copied());
             for simd in [false, true] {
                 let pool = Pool::new(1).unwrap();
                 let mut list = VerletList::new(&model);
