@@ -20,7 +20,7 @@
 //! Inside one `run`, every step but the last ends with a fused tail: each chunk of 1 024
 //! particles is kicked, drifted for the next step and predicted for it in one task
 //! (`Drift::run_tail`), which saves two parallel regions a step (two threads: fdpd-walls
-//! 20.1 → 19.4 ns, bench/RESULTS.md). The next step then predicts again only the particles
+//! 21.5 → 20.0 ns, bench/RESULTS.md). The next step then predicts again only the particles
 //! the bounce-back moved, or every particle after a rebuild (whose re-sort uses the
 //! workspace); a step whose fields sample the kicked state ends unfused. Per particle the
 //! operations are those of the three passes, so the bits are the same
