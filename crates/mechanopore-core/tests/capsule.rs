@@ -134,17 +134,29 @@ fn impermeable_membrane_keeps_its_fluid_and_momentum() {
     );
 }
 
+/// A 40 × 20 channel between walls under f = 0.06 (fluid seed `seed`) with a 40-bead capsule
+/// of radius 6 in its middle, impermeable, with bending k_b = 10.
+fn flowing_impermeable_capsule(
+    seed: u64,
+) -> (
+    mechanopore_core::model::Model,
+    mechanopore_core::state::State,
+) {
+    use mechanopore_core::membranes::Membrane;
+    let mut m = model(40.0, 20.0, false);
+    m.body_force = [0.06, 0.0];
+    let mut s = fluid(&m, 3.0, seed);
+    with_capsule(&mut m, &mut s, 20.0, 10.0, 6.0, 40);
+    m.capsules[0].membrane = Membrane::Impermeable;
+    m.capsules[0].bending_constant = 10.0;
+    (m, s)
+}
+
 /// Impermeable membrane with bending under flow between walls: bitwise equal on 1, 2 and 3
 /// threads, and after a restart from the saved state.
 #[test]
 fn impermeable_bitwise_threads_and_restart() {
-    use mechanopore_core::membranes::Membrane;
-    let mut m = model(40.0, 20.0, false);
-    m.body_force = [0.06, 0.0];
-    let mut s = fluid(&m, 3.0, 29);
-    with_capsule(&mut m, &mut s, 20.0, 10.0, 6.0, 40);
-    m.capsules[0].membrane = Membrane::Impermeable;
-    m.capsules[0].bending_constant = 10.0;
+    let (m, s) = flowing_impermeable_capsule(29);
     let mut a = engine(m.clone(), s.clone(), 1);
     let mut b = engine(m.clone(), s.clone(), 2);
     let mut c = engine(m.clone(), s, 3);
@@ -214,13 +226,7 @@ fn two_impermeable_capsules() {
 /// predict again after the bounce-back) and rebuilds its list (which predicts again).
 #[test]
 fn the_fused_step_tail_is_the_separate_passes() {
-    use mechanopore_core::membranes::Membrane;
-    let mut m = model(40.0, 20.0, false);
-    m.body_force = [0.06, 0.0];
-    let mut s = fluid(&m, 3.0, 31);
-    with_capsule(&mut m, &mut s, 20.0, 10.0, 6.0, 40);
-    m.capsules[0].membrane = Membrane::Impermeable;
-    m.capsules[0].bending_constant = 10.0;
+    let (m, s) = flowing_impermeable_capsule(31);
     for threads in [1, 2] {
         let mut a = engine(m.clone(), s.clone(), threads);
         let mut b = engine(m.clone(), s.clone(), threads);
