@@ -564,15 +564,23 @@ def test_sigint_resume_fields_bitwise_identical(
 
 def test_sigkill_leaves_loadable_checkpoint(sigkill_case: dict[str, Any]) -> None:
     """After SIGKILL between checkpoints the folder holds a loadable checkpoint (step >= 1000,
-    before the end) and a thermo.csv that parses and ends at the checkpoint's step (the two are
-    written as one group; written one after the other, a kill between them left thermo.csv a
-    checkpoint ahead in 2 of 33 random kills, 0 of 99 as a group)."""
+    before the end) and a thermo.csv that parses and ends at a checkpoint: the checkpoint's
+    step, or the next one's when the kill fell between the group's renames.
+
+    The two are staged as one group before the first rename (written one after the other, a
+    kill between them left thermo.csv a checkpoint ahead in 2 of 33 random kills, 0 of 99 as a
+    group). POSIX renames one name at a time, so a kill between two renames, which a loaded
+    machine's journal can stretch to milliseconds, leaves the tables one checkpoint ahead
+    (seen once in nine ``make test`` runs); the resume rewrites them from the checkpoint
+    (``test_sigkill_resume_is_bitwise_identical``). Rows written outside the group would end
+    between checkpoints and fail here."""
     first, snap = sigkill_case["first"], sigkill_case["snapshot"]
     assert first.returncode == -signal.SIGKILL, describe(first)
     step = checkpoint_step(snap / "checkpoint.npz")
     assert 1000 <= step < LONG["run"]["steps"], step
     load_checkpoint(snap / "checkpoint.npz")
-    assert pd.read_csv(snap / "thermo.csv")["step"].iloc[-1] == step
+    every = LONG["run"]["checkpoint_every"]
+    assert pd.read_csv(snap / "thermo.csv")["step"].iloc[-1] in (step, step + every)
 
 
 def test_sigkill_resume_is_bitwise_identical(
