@@ -32,6 +32,7 @@ from __future__ import annotations
 import fcntl
 import hashlib
 import json
+import math
 import os
 import time
 from collections.abc import Callable
@@ -544,6 +545,8 @@ class _Transit:
         self.status = "complete"
         self.warnings: list[str] = []
         self.bar: ProgressBar | None = None
+        # when progress.json was last written (monotonic seconds; -inf: the first sample writes)
+        self.progress_at = -math.inf
 
     def _reached(self, samples: CapsuleSamples) -> bool:
         """True when the centroid reached the target, or the transit ran out of steps."""
@@ -551,7 +554,10 @@ class _Transit:
         cx = polygon_centroid(samples.last_beads)[0]
         if self.bar is not None:
             self.bar.update(cx - self.x_start)
-        _write_progress(self.folder.root, (cx - self.x_start) / (p.target_x - self.x_start))
+        now = time.monotonic()
+        if now - self.progress_at >= PROGRESS_EVERY_S:
+            self.progress_at = now
+            _write_progress(self.folder.root, (cx - self.x_start) / (p.target_x - self.x_start))
         if cx >= p.target_x:
             return True
         if self.driver.step >= p.max_transit_steps:
@@ -710,6 +716,12 @@ def _stages(
         "flow_development": made(flow),
         "transit": {"seconds": driver.wall_time, "particle_steps": float(n * driver.step)},
     }
+
+
+#: The shortest interval between two writes of ``progress.json`` (wall seconds). Written at
+#: every sample (20 steps), its rename was 2 % of a W = 12 transit's wall time (cProfile,
+#: 2026-12-24); the study's bar reads it at most twice a second.
+PROGRESS_EVERY_S = 1.0
 
 
 def _write_progress(out: Path, fraction: float) -> None:
