@@ -13,7 +13,7 @@
 //! 3. the forces at the predicted velocities (`integrate/predict.rs`): the list's pair loop
 //!    (`neighbors/verlet.rs`, evaluated by `pairs.rs` with the kernel of `forces/fdpd.rs`), the
 //!    long pairs (`neighbors/long.rs`), the membranes (`membranes/`), the walls and the body
-//!    force (`forces/wall.rs`; particles whose wall cell has no candidate segment, flagged by
+//!    force (`forces/wall.rs`; particles beyond the wall cutoff by a quiet cell, flagged by
 //!    the drift, skip the wall search unless a rebuild permuted the arrays since);
 //! 4. the second half-kick (`integrate/kick.rs`), the binned fields.
 //!
@@ -85,7 +85,7 @@ pub struct Engine {
     bouncer: bounce::Bouncer,
     /// Reflections off impermeable membranes since this engine was built.
     bounce_stats: bounce::BounceStats,
-    /// Per particle, 1 where the wall cell of its position has no candidate segment (written
+    /// Per particle, 1 where its position is in a far quiet cell (`Walls::is_far`; written
     /// by the drift; `forces/wall.rs` skips the wall search there). Valid for the forces of a
     /// step only if no rebuild permuted the arrays after the drift.
     far_from_walls: Vec<u8>,
@@ -130,6 +130,7 @@ impl Engine {
             grid.ncx,
             grid.ncy,
             model.wall.r_cut + 0.5 * model.grid_cutoff(),
+            model.wall.r_cut,
         );
         let pool = Pool::new(threads)?;
         let min_cut = model
@@ -422,8 +423,7 @@ impl Engine {
             for c in &candidates {
                 let i = c.index as usize;
                 if has_walls {
-                    let cell = self.walls.cell_of(self.st.x[i], self.st.y[i]);
-                    self.far_from_walls[i] = !self.walls.has_candidates(cell) as u8;
+                    self.far_from_walls[i] = self.walls.is_far(self.st.x[i], self.st.y[i]) as u8;
                 }
                 if fresh {
                     pred.again(&self.st, &mut self.work, i);

@@ -4,9 +4,9 @@
 //!
 //! Γ = 1 − h/rc with h the distance to the wall point; `wall.lateral_weight = "double"` counts Γ²
 //! twice (Γ⁴, the literal reading; decision 6). The noise of (particle, polyline) is
-//! `rng::wall_noise`. The geometry (nearest points, sides) is `walls/`. A particle whose wall
-//! cell has no candidate segment gets no wall term from the search; the drift flags those
-//! (`far`), and `add_forces` gives them the body force without searching (the same bits,
+//! `rng::wall_noise`. The geometry (nearest points, sides) is `walls/`. A particle in a far
+//! quiet cell (`Walls::quiet`: no wall within the cutoff of any point of the cell) gets no wall
+//! term from the search; the drift flags those (`far`), and `add_forces` gives them the body force without searching (the same bits,
 //! `far_flags_change_no_bit`).
 
 use super::PairForce;
@@ -147,9 +147,9 @@ impl<'a> WallCtx<'a> {
 
     /// Adds the wall and body force of every particle to its force in `work`, in parallel
     /// chunks (after the pair loops); returns Σ r·F^C, summed in chunk order. `far`, where
-    /// given, flags (1) the particles whose wall cell has no candidate segment
-    /// (`Walls::has_candidates` of `cell_of` of their position, as the drift records it): their
-    /// term is the body force alone, what the search would give them, without the search.
+    /// given, flags (1) the particles in a far quiet cell (`Walls::is_far` of their position,
+    /// as the drift records it): their term is the body force alone, what the search would give
+    /// them, without the search.
     pub(crate) fn add_forces(
         &self,
         pool: &Pool,
@@ -233,9 +233,10 @@ mod tests {
     use super::*;
 
     /// The near-wall flags: on a random state in a constriction (slanted walls, particles
-    /// anywhere in the box), a particle flagged far (its wall cell has no candidate, as the drift
+    /// anywhere in the box), a particle flagged far (its quiet cell is far, as the drift
     /// records it) is farther than the wall cutoff from every polyline and gets exactly the body
-    /// force from the full search; the forces and the virial with the flags are bitwise those
+    /// force from the full search; every fluid particle farther than the cutoff plus a quiet
+    /// cell's diagonal is flagged; the forces and the virial with the flags are bitwise those
     /// without.
     #[test]
     fn far_flags_change_no_bit() {
@@ -247,7 +248,15 @@ mod tests {
         };
         let grid = crate::neighbors::cells::Grid::new(&model);
         let reach = model.wall.r_cut + 0.5 * model.grid_cutoff();
-        let walls = Walls::new(&model.polylines, 300.0, 40.0, grid.ncx, grid.ncy, reach);
+        let walls = Walls::new(
+            &model.polylines,
+            300.0,
+            40.0,
+            grid.ncx,
+            grid.ncy,
+            reach,
+            model.wall.r_cut,
+        );
         let mut rnd = crate::testing::uniform(99);
         let n = 20000;
         let mut st = State::default();
@@ -262,13 +271,23 @@ mod tests {
             }
         }
         let far: Vec<u8> = (0..n)
-            .map(|k| !walls.has_candidates(walls.cell_of(st.x[k], st.y[k])) as u8)
+            .map(|k| walls.is_far(st.x[k], st.y[k]) as u8)
             .collect();
         let flagged = far.iter().filter(|&&f| f != 0).count();
         assert!(
             flagged > n / 2 && flagged < n,
             "{flagged} of {n} flagged far"
         );
+        // the flags reach to the cutoff plus a quiet cell's diagonal: every fluid particle
+        // beyond that is flagged
+        let (qx, qy, _, _) = walls.quiet_grid();
+        let reach_far = model.wall.r_cut + (qx * qx + qy * qy).sqrt() + 1e-6;
+        for k in 0..n {
+            let d = walls.signed_distances(300.0, st.x[k], st.y[k]);
+            if d.iter().all(|&d| d > reach_far) {
+                assert!(far[k] != 0, "{k} at {d:?} not flagged far");
+            }
+        }
         let wc = WallCtx::new(&walls, WallParams::of(&model), &model, 3);
         let pool = Pool::new(1).unwrap();
         let mut with = work.clone();

@@ -3,22 +3,25 @@
 //! (a step longer than a quarter of the smallest cutoff stops the run), the wall-crossing rule
 //! (`walls/crossing.rs`, §4.5), the periodic wrap (`domain.rs`) and, for impermeable membranes,
 //! the candidates of the bounce-back (§5.5), which the engine resolves after the drift. With
-//! walls it also records, per particle, whether the wall cell of its new position has no
-//! candidate segment (`far`): the wall force of such a particle is the body force alone, which
-//! `forces/wall.rs` then adds without the wall search.
+//! walls it also records, per particle, whether the quiet cell of its new position is far
+//! (`Walls::quiet`: no wall within the wall cutoff of any point of the cell): the wall force
+//! of such a particle is the body force alone, which `forces/wall.rs` then adds without the
+//! wall search.
 //!
 //! **Vector path.** Between walls (not periodic in y), eight consecutive particles on the
 //! AVX-512 path (four on the AVX2 path) are drifted at once when all of them are the plain case:
 //! a step within the limit, the new position inside the box along x (no wrap) and within the
-//! fluid band along y, in a calm cell (`Walls::quiet`: no wall boundary passes through the cell
-//! and its centre is in the fluid, so the whole cell is fluid). For those the scalar code
+//! fluid band along y, in a calm cell (`Walls::quiet`: no wall boundary passes through the
+//! quiet cell and its centre is in the fluid, so the whole cell is fluid). For those the scalar code
 //! crosses no wall, wraps nothing and raises no error, so the result is the same IEEE operations
 //! (Δt v + ½ Δt² F/m as two products and a sum, no FMA; the cell by a correctly rounded division
 //! and truncation), the cell's far flag (gathered with the calm bit), and the same bounce-back
 //! candidates in index order. Calm reaches closer to a wall than far does (a boundary beyond
-//! the cell's half diagonal, where far needs none within the wall reach plus it): the band of
-//! cells beside a flat wall that goes through the scalar code is one cell deep instead of two
-//! (fdpd-walls 35.8 → 35.3 ns, bench/RESULTS.md). The
+//! the cell's half diagonal, where far needs none within the wall cutoff plus it). The quiet
+//! cells are the candidate cells split in two along each axis (`QUIET_SPLIT`), so the band
+//! beside a flat wall that goes through the scalar code is half a list cell deep, and the
+//! particles searched by the wall pass reach 1.7 rc from a wall instead of 2.9 (bench/RESULTS.md).
+//! The
 //! group's lanes that are not the plain case (a particle near a wall, one that wraps or steps
 //! too far) then go through the scalar code, in index order, each on its own data (a lane's
 //! scalar step touches only its particle), so a wall-side particle no longer sends its seven
@@ -65,8 +68,8 @@ pub(crate) struct Drift<'a> {
     pub wall_velocity: &'a [[f64; 2]],
     /// The impermeable rings' bounce-back, begun for this drift.
     pub bouncer: &'a Bouncer,
-    /// With walls: one flag per particle, set to 1 where the wall cell of the new position has
-    /// no candidate segment (`Walls::has_candidates`), else 0 (valid only if the drift succeeds).
+    /// With walls: one flag per particle, set to 1 where the new position is in a far quiet
+    /// cell (`Walls::is_far`), else 0 (valid only if the drift succeeds).
     pub far: Option<SyncPtr<u8>>,
     /// The SIMD path the vector drift may take (`Scalar`: none); the CPU must have it.
     pub path: SimdPath,
@@ -342,7 +345,7 @@ impl Drift<'_> {
             // a walled channel (its flags at hand) or a periodic box without walls
             let open = !has_walls && periodic_y;
             (vector && (open || (has_walls && !periodic_y && far.is_some()))).then(|| {
-                let (csx, csy, ncx, ncy) = walls.grid();
+                let (csx, csy, ncx, ncy) = walls.quiet_grid();
                 Plain {
                     dt,
                     half_dt2_m,
@@ -396,7 +399,6 @@ impl Drift<'_> {
                     }
                     let mut nx = *x + ddx;
                     let mut ny = *y + ddy;
-                    let (x0, y0) = (nx, ny);
                     let mut mirrored = false;
                     // the wall cell of the drifted position, reused by the fluid-region test
                     // below when neither the mirror nor the wrap moved the particle
@@ -450,12 +452,8 @@ impl Drift<'_> {
                     // guard the wrap against round-off to exactly lx
                     let (x1, y1) = (domain.seam_x(nx), ny);
                     if let (true, Some(far)) = (has_walls, far) {
-                        let same = !mirrored
-                            && x1.to_bits() == x0.to_bits()
-                            && y1.to_bits() == y0.to_bits();
-                        let cell = if same { cell } else { walls.cell_of(x1, y1) };
                         // SAFETY: chunks are disjoint index ranges; far has n entries.
-                        *far.at(i) = !walls.has_candidates(cell) as u8;
+                        *far.at(i) = walls.is_far(x1, y1) as u8;
                     }
                     let nx = x1;
                     if bouncing && (mirrored || bouncer.near(nx, ny)) {
@@ -587,7 +585,15 @@ mod tests {
         let model = Model::paper_fluid(300.0, 40.0, false, polylines);
         let grid = crate::neighbors::cells::Grid::new(&model);
         let reach = model.wall.r_cut + 0.5 * model.grid_cutoff();
-        let walls = Walls::new(&model.polylines, 300.0, 40.0, grid.ncx, grid.ncy, reach);
+        let walls = Walls::new(
+            &model.polylines,
+            300.0,
+            40.0,
+            grid.ncx,
+            grid.ncy,
+            reach,
+            model.wall.r_cut,
+        );
         let mut rnd = crate::testing::uniform(7);
         let mut st = State::default();
         while st.len() < n {
@@ -712,7 +718,7 @@ mod tests {
         let paths = vector_paths();
         let model = Model::paper_fluid(60.0, 20.0, true, Vec::new());
         let grid = crate::neighbors::cells::Grid::new(&model);
-        let walls = Walls::new(&[], 60.0, 20.0, grid.ncx, grid.ncy, 1.0);
+        let walls = Walls::new(&[], 60.0, 20.0, grid.ncx, grid.ncy, 1.0, 1.0);
         let domain = Domain::of(&model);
         assert!(domain.periodic_y);
         for kick in [0.0, 4.0, 40.0, 90.0] {

@@ -93,7 +93,7 @@ mod tests {
             closed: false,
             velocity: [0.5, 0.0],
         };
-        let w = Walls::new(&[floor], 20.0, 10.0, 20, 10, 1.0);
+        let w = Walls::new(&[floor], 20.0, 10.0, 20, 10, 1.0, 1.0);
         fn rev(q: &mut [f64; 6]) -> Reversed<'_> {
             let [vx, vy, spin, fx, fy, torque] = q;
             Reversed {

@@ -38,8 +38,12 @@ pub struct Nearest {
 /// A candidate segment for one cell: the segment and the x shift of its periodic image.
 /// [`Walls::quiet`]'s bit of a cell that is fluid throughout.
 pub(crate) const CALM: i32 = 1;
-/// [`Walls::quiet`]'s bit of a cell without candidate segments that is not solid.
+/// [`Walls::quiet`]'s bit of a calm cell that no wall segment comes within the wall cutoff of.
 pub(crate) const FAR: i32 = 2;
+/// The quiet grid's cells are the candidate grid's split this many times along each axis:
+/// the finer they are, the nearer to a wall the flags reach (a cell is calm when no boundary
+/// comes within its half diagonal, far when none comes within the cutoff plus it).
+pub(crate) const QUIET_SPLIT: usize = 2;
 
 #[derive(Debug, Clone, Copy)]
 struct Candidate {
@@ -56,12 +60,17 @@ pub struct Walls {
     cands: Vec<Candidate>,
     /// True for a cell with no wall within reach whose centre is inside a wall.
     solid: Vec<bool>,
-    /// Per cell, the bits [`CALM`] and [`FAR`] (`Walls::quiet`).
-    quiet: Vec<i32>,
     ncx: usize,
     ncy: usize,
     csx: f64,
     csy: f64,
+    /// Per cell of the quiet grid, the bits [`CALM`] and [`FAR`] (`Walls::quiet`).
+    quiet: Vec<i32>,
+    /// The quiet grid: cell width, height, count along x and y.
+    qcsx: f64,
+    qcsy: f64,
+    qncx: usize,
+    qncy: usize,
 }
 
 fn unit_left_normal(dx: f64, dy: f64, side: FluidSide) -> [f64; 2] {
@@ -155,8 +164,10 @@ fn side_sign(s: &Segment, t: f64, px: f64, py: f64, wx: f64, wy: f64) -> f64 {
 }
 
 impl Walls {
-    /// Builds the walls and the candidate lists of a grid of `ncx` × `ncy` cells over the box;
-    /// a segment is a candidate of a cell when it comes within `reach` of the cell.
+    /// Builds the walls and the candidate lists of a grid of `ncx` × `ncy` cells over the box
+    /// (a segment is a candidate of a cell when it comes within `reach` of the cell), and the
+    /// flags of the quiet grid (`Walls::quiet`; `cutoff`: the wall force's range, at most
+    /// `reach`).
     pub fn new(
         polylines: &[PolylineModel],
         lx: f64,
@@ -164,6 +175,7 @@ impl Walls {
         ncx: usize,
         ncy: usize,
         reach: f64,
+        cutoff: f64,
     ) -> Walls {
         let segments = build_segments(polylines);
         let (csx, csy) = (lx / ncx as f64, ly / ncy as f64);
@@ -171,20 +183,14 @@ impl Walls {
         let mut cand_start = Vec::with_capacity(ncx * ncy + 1);
         let mut cands = Vec::new();
         let mut solid = Vec::with_capacity(ncx * ncy);
-        let mut calm = Vec::with_capacity(ncx * ncy);
-        // a boundary must stay this much farther than the half diagonal for the cell to be
-        // calm (room for the rounding of the distances)
-        let clear = half_diag * (1.0 + 1e-9) + 1e-9;
         cand_start.push(0);
         for cx in 0..ncx {
             for cy in 0..ncy {
                 let (px, py) = ((cx as f64 + 0.5) * csx, (cy as f64 + 0.5) * csy);
                 let before = cands.len();
-                let mut nearest = f64::INFINITY;
                 for (k, s) in segments.iter().enumerate() {
                     for shift_x in [0.0, -lx, lx] {
                         let (_, _, _, d2) = foot(s, shift_x, px, py);
-                        nearest = nearest.min(d2.sqrt());
                         if d2.sqrt() <= reach + half_diag {
                             cands.push(Candidate {
                                 segment: k as u32,
@@ -203,37 +209,76 @@ impl Walls {
                     false
                 };
                 solid.push(inside);
-                // no boundary passes through the cell and its centre is in the fluid: the
-                // whole cell is fluid
-                calm.push(
-                    nearest > clear
-                        && (segments.is_empty()
-                            || Walls::nearest_brute(&segments, polylines.len(), lx, px, py)
-                                .iter()
-                                .all(|n| n.signed > 0.0)),
-                );
             }
         }
-        let quiet = (0..ncx * ncy)
-            .map(|c| {
-                let far = cand_start[c] == cand_start[c + 1] && !solid[c];
-                // a far cell is calm (nothing within reach, centre in the fluid)
-                debug_assert!(!far || calm[c]);
-                (calm[c] as i32 * CALM) | (far as i32 * FAR)
-            })
-            .collect();
+        let (qncx, qncy) = (ncx * QUIET_SPLIT, ncy * QUIET_SPLIT);
+        let (qcsx, qcsy) = (lx / qncx as f64, ly / qncy as f64);
+        // without walls there is nothing to flag (and a large periodic box would pay memory)
+        let quiet = if segments.is_empty() {
+            Vec::new()
+        } else {
+            Walls::quiet_flags(
+                &segments,
+                polylines.len(),
+                lx,
+                (qcsx, qcsy),
+                qncx,
+                qncy,
+                cutoff,
+            )
+        };
         Walls {
             segments,
             n_polylines: polylines.len(),
             cand_start,
             cands,
             solid,
-            quiet,
             ncx,
             ncy,
             csx,
             csy,
+            quiet,
+            qcsx,
+            qcsy,
+            qncx,
+            qncy,
         }
+    }
+
+    /// The [`CALM`] and [`FAR`] bits of each cell of a grid of `ncx` × `ncy` cells of `cs`,
+    /// from its centre: calm when no boundary comes within the half diagonal and the centre is
+    /// on the fluid side of every polyline, far when calm and no boundary comes within
+    /// `cutoff` plus the half diagonal (each with room for the rounding of the distances).
+    fn quiet_flags(
+        segments: &[Segment],
+        npl: usize,
+        lx: f64,
+        cs: (f64, f64),
+        ncx: usize,
+        ncy: usize,
+        cutoff: f64,
+    ) -> Vec<i32> {
+        let half_diag = 0.5 * (cs.0 * cs.0 + cs.1 * cs.1).sqrt();
+        let room = |d: f64| d * (1.0 + 1e-9) + 1e-9;
+        let (clear, far) = (room(half_diag), room(cutoff + half_diag));
+        let mut quiet = Vec::with_capacity(ncx * ncy);
+        for cx in 0..ncx {
+            for cy in 0..ncy {
+                let (px, py) = ((cx as f64 + 0.5) * cs.0, (cy as f64 + 0.5) * cs.1);
+                let mut nearest = f64::INFINITY;
+                for s in segments {
+                    for shift_x in [0.0, -lx, lx] {
+                        nearest = nearest.min(foot(s, shift_x, px, py).3.sqrt());
+                    }
+                }
+                let calm = nearest > clear
+                    && Walls::nearest_brute(segments, npl, lx, px, py)
+                        .iter()
+                        .all(|n| n.signed > 0.0);
+                quiet.push((calm as i32 * CALM) | ((calm && nearest > far) as i32 * FAR));
+            }
+        }
+        quiet
     }
 
     fn nearest_brute(segments: &[Segment], npl: usize, lx: f64, px: f64, py: f64) -> Vec<Nearest> {
@@ -267,22 +312,32 @@ impl Walls {
         cx * self.ncy + cy
     }
 
-    /// Per cell, the bit [`CALM`] where the whole cell is fluid (no wall boundary within its
-    /// half diagonal of the centre, the centre on the fluid side of every polyline: a particle
-    /// that lands there crossed no wall, `Walls::cross_in` finds it on the fluid side of every
-    /// polyline it visits), and the bit [`FAR`] where the cell has no candidate segment and
-    /// is not solid (a particle there feels no wall; far implies calm). The drift's vector
-    /// path reads it with a gather, hence `i32`.
+    /// Per cell of the quiet grid (`Walls::quiet_grid`), the bit [`CALM`] where the whole cell
+    /// is fluid (no wall boundary within its half diagonal of the centre, the centre on the
+    /// fluid side of every polyline: a particle that lands there crossed no wall,
+    /// `Walls::cross_in` finds it on the fluid side of every polyline it visits), and the bit
+    /// [`FAR`] where it is calm and no boundary comes within the wall cutoff of any of its
+    /// points (a particle there feels no wall). The drift's vector path reads it with a
+    /// gather, hence `i32`.
     #[inline(always)]
     pub fn quiet(&self) -> &[i32] {
         &self.quiet
     }
 
-    /// The cell grid: (cell width, cell height, cells along x, cells along y); `cell_of` is
-    /// `clamp(trunc(x / width), 0, ncx − 1) · ncy + clamp(trunc(y / height), 0, ncy − 1)`.
+    /// The quiet grid: (cell width, cell height, cells along x, cells along y); a point's cell
+    /// is `clamp(trunc(x / width), 0, ncx − 1) · ncy + clamp(trunc(y / height), 0, ncy − 1)`.
     #[inline(always)]
-    pub fn grid(&self) -> (f64, f64, usize, usize) {
-        (self.csx, self.csy, self.ncx, self.ncy)
+    pub fn quiet_grid(&self) -> (f64, f64, usize, usize) {
+        (self.qcsx, self.qcsy, self.qncx, self.qncy)
+    }
+
+    /// Whether the point lies in a far cell of the quiet grid: its wall force is the body
+    /// force alone.
+    #[inline(always)]
+    pub fn is_far(&self, x: f64, y: f64) -> bool {
+        let cx = ((x / self.qcsx) as isize).clamp(0, self.qncx as isize - 1) as usize;
+        let cy = ((y / self.qcsy) as isize).clamp(0, self.qncy as isize - 1) as usize;
+        self.quiet[cx * self.qncy + cy] & FAR != 0
     }
 
     /// Whether the cell has no wall within reach and lies inside a wall.
@@ -374,19 +429,22 @@ mod tests {
     }
 
     /// Every point of a calm cell is fluid: in the paper's constriction (its ramps, ridges
-    /// and the solid under them; cells of 1 × 1 and of 1.25 × 0.8, the engine's reach 1.5),
-    /// 16 random points and the 4 corners of each calm cell are on the fluid side of every
-    /// polyline (brute force) and `penetrates` (the crossing rule's test) finds none inside.
-    /// Every far cell is calm, and there are calm cells that are not far (the band beside
-    /// the walls that the drift's vector path takes over from the scalar code).
+    /// and the solid under them; candidate cells of 1 × 1 and of 1.25 × 0.8, the engine's reach
+    /// 1.5, quiet cells half as wide and high), 16 random points and the 4 corners of each calm
+    /// cell are on the fluid side of every polyline (brute force) and `penetrates` (the
+    /// crossing rule's test) finds none inside; those of a far cell are also beyond the wall
+    /// cutoff of every polyline. Every far cell is calm, and there are calm cells that are not
+    /// far (the band beside the walls that the drift's vector path takes over from the scalar
+    /// code).
     #[test]
     fn calm_cells_are_fluid_throughout() {
         let mut rnd = crate::testing::uniform(99);
         for (ncx, ncy) in [(300, 40), (240, 50)] {
-            let w = Walls::new(&channel(), 300.0, 40.0, ncx, ncy, 1.5);
-            let (csx, csy) = (w.csx, w.csy);
+            let w = Walls::new(&channel(), 300.0, 40.0, ncx, ncy, 1.5, 1.0);
+            let (csx, csy, qncx, qncy) = w.quiet_grid();
+            assert_eq!((qncx, qncy), (QUIET_SPLIT * ncx, QUIET_SPLIT * ncy));
             let (mut calm, mut far_only_calm) = (0, 0);
-            for c in 0..ncx * ncy {
+            for c in 0..qncx * qncy {
                 let q = w.quiet()[c];
                 if q & FAR != 0 {
                     assert!(q & CALM != 0, "cell {c} is far but not calm");
@@ -396,7 +454,7 @@ mod tests {
                 }
                 calm += 1;
                 far_only_calm += (q & FAR == 0) as usize;
-                let (x0, y0) = ((c / ncy) as f64 * csx, (c % ncy) as f64 * csy);
+                let (x0, y0) = ((c / qncy) as f64 * csx, (c % qncy) as f64 * csy);
                 let corners = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0), (1.0, 1.0)];
                 let random = (0..16).map(|_| (rnd(), rnd()));
                 for (u, v) in corners.into_iter().chain(random) {
@@ -407,10 +465,13 @@ mod tests {
                         "({x}, {y}) in calm cell {c}: {d:?}"
                     );
                     assert!(!w.penetrates(x, y), "({x}, {y}) in calm cell {c}");
+                    if q & FAR != 0 {
+                        assert!(d.iter().all(|&d| d > 1.0), "({x}, {y}) in far cell {c}");
+                    }
                 }
             }
             assert!(
-                far_only_calm > 2 * ncx,
+                far_only_calm > 2 * qncx,
                 "{far_only_calm} of {calm} calm cells not far"
             );
         }
@@ -418,7 +479,7 @@ mod tests {
 
     #[test]
     fn signs_and_distances_in_constriction() {
-        let w = Walls::new(&channel(), 300.0, 40.0, 300, 40, 1.0);
+        let w = Walls::new(&channel(), 300.0, 40.0, 300, 40, 1.0, 1.0);
         // middle of the constriction: 6 from each wall
         let d = w.signed_distances(300.0, 150.0, 20.0);
         assert!((d[0] - 6.0).abs() < 1e-12 && (d[1] - 6.0).abs() < 1e-12);
@@ -439,7 +500,7 @@ mod tests {
 
     #[test]
     fn candidates_agree_with_brute_force() {
-        let w = Walls::new(&channel(), 300.0, 40.0, 300, 40, 1.0);
+        let w = Walls::new(&channel(), 300.0, 40.0, 300, 40, 1.0, 1.0);
         let mut rnd = crate::testing::uniform(12345);
         for _ in 0..20000 {
             let (x, y) = (rnd() * 300.0, rnd() * 40.0);
@@ -461,7 +522,7 @@ mod tests {
             closed: false,
             velocity: [0.0, 0.0],
         }];
-        let w = Walls::new(&pl, 300.0, 40.0, 300, 40, 1.0);
+        let w = Walls::new(&pl, 300.0, 40.0, 300, 40, 1.0, 1.0);
         let mut got = None;
         w.for_each_nearest(299.9, 1.5, |n| got = Some(n));
         let n = got.unwrap();
