@@ -117,14 +117,27 @@ def animate_run(
     lc = LineCollection([], cmap=cmap, norm=norm, linewidths=2.2, zorder=3)
     ax.add_collection(lc)
     (centre,) = ax.plot([], [], "k+", ms=5, zorder=4)
-    label = fig.text(0.045, 0.95, "", fontsize=8, va="top")
     cb = fig.colorbar(lc, cax=cax)
     cb.set_label("bond strain (%)", fontsize=7)
     cb.ax.tick_params(labelsize=6)
     w = run.width
     title = f"{run.name}: " + ("straight channel" if not math.isfinite(w) else f"W = {w:g} rc")
+    # the title and the colour's legend are static; only the time and the centroid change
+    # (text is most of a frame's drawing: 125 glyphs a frame were 60 % of the animations' time)
+    head = fig.text(0.045, 0.95, title, fontsize=8, va="top")
+    fig.text(
+        0.045 + aw,
+        0.95,
+        f"colour: bond strain averaged over ±{smooth} saved frames",
+        fontsize=8,
+        va="top",
+        ha="right",
+    )
+    canvas.draw()
+    head_end = head.get_window_extent(canvas.get_renderer()).x1 / WIDTH_PX
+    label = fig.text(head_end + 0.02, 0.95, "", fontsize=8, va="top")
     cen = area_centroid(run.beads[idx])
-    # blitting: the static background (walls, axes, ticks, colour bar) is rendered once
+    # blitting: the static background (walls, axes, ticks, colour bar, titles) is rendered once
     for art in (lc, centre, label):
         art.set_animated(True)
     canvas.draw()
@@ -137,11 +150,8 @@ def animate_run(
         lc.set_segments(np.stack([b, np.roll(b, -1, axis=0)], axis=1))
         lc.set_array(100 * eps[j])
         centre.set_data([cen[j, 0] - shift], [cen[j, 1]])
-        label.set_text(
-            f"{title}   t = {run.time[i]:.1f} τ   centroid x = {cen[j, 0]:.1f} rc "
-            f"({cen[j, 0] * RC_UM:.1f} µm)   colour: bond strain averaged over ±{smooth} "
-            "saved frames"
-        )
+        cx = cen[j, 0]
+        label.set_text(f"t = {run.time[i]:.1f} τ   centroid x = {cx:.1f} rc ({cx * RC_UM:.1f} µm)")
         canvas.restore_region(background)
         ax.draw_artist(lc)
         ax.draw_artist(centre)
