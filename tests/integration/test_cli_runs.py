@@ -492,7 +492,12 @@ def _interrupt_and_resume(
     proc = start_run(config, out, "--seed", str(LONG_SEED))
     seen = wait_for_checkpoint(proc, out / "checkpoint.npz", min_step)
     if sig == signal.SIGKILL:
-        time.sleep(0.1)  # land between two checkpoints, after frames past the checkpoint
+        # land between two checkpoints, after frames past the checkpoint: half an interval
+        # after the next one, timed as it goes (a fixed 0.1 s let the run reach its last
+        # checkpoint first once it got fast enough)
+        t_seen = time.monotonic()
+        wait_for_checkpoint(proc, out / "checkpoint.npz", seen + 1)
+        time.sleep(0.5 * (time.monotonic() - t_seen))
     if proc.poll() is not None:
         pytest.fail(f"run ended before the signal: {proc.communicate()}")
     proc.send_signal(sig)
