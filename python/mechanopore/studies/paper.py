@@ -10,7 +10,8 @@ Every run is a task of the sweeps' executor (one engine thread each, ``jobs`` lo
 at a time, or a Dask cluster), resumable:
 a finished run is not redone and an interrupted one resumes from its checkpoint. The developed
 flows and quiescent references are shared through ``STUDY/cache`` (file locks keep parallel runs
-from developing the same flow twice).
+from developing the same flow twice). The workers get the runs longest first by their expected
+particle-steps (:mod:`mechanopore.studies.schedule`), so that they finish together.
 
 ``quick`` is the same study on a channel scaled by 0.4 (120 × 16, W = 3.2, 4.8, 6.4, a capsule of
 diameter 9.6 with 32 beads, so the bead spacing stays ≈ 0.94 rc), with a stronger body force and
@@ -32,7 +33,7 @@ from mechanopore.engine import SimulationError
 from mechanopore.io.atomic import write_json
 from mechanopore.io.layout import RunFolder
 from mechanopore.io.provenance import provenance
-from mechanopore.protocols.transit import finished_summary
+from mechanopore.protocols.transit import finished_summary, flow_cache_key
 from mechanopore.studies.executors import (
     Executor,
     Interrupt,
@@ -42,6 +43,7 @@ from mechanopore.studies.executors import (
 )
 from mechanopore.studies.progress import RunsProgress
 from mechanopore.studies.rows import RowSpec, RowStore, StoreError, config_hash
+from mechanopore.studies.schedule import expected_cost, longest_first
 
 PAPER_WIDTHS = (8.0, 12.0, 16.0)
 PAPER_STRAIGHT = (0.04, 0.08, 0.2, 0.5)
@@ -173,8 +175,8 @@ def study_runs(
             )
         )
 
-    # seeds outer, so that parallel workers develop different channels' flows at the same time
-    # (runs of one channel wait for its shared developed flow)
+    # seeds outer (the order of results.csv and the report; the workers get them longest first,
+    # `_longest_first`)
     for s in range(1, seeds + 1):
         for w in widths:
             add(f"W{w:g}_s{s}", "constriction", w, f_con, s)
@@ -210,6 +212,25 @@ def _row_specs(runs: list[StudyRun]) -> list[RowSpec]:
         point = points.setdefault(tuple(values.values()), len(points))
         specs.append(RowSpec(r.name, point, values, r.seed, r.config_hash))
     return specs
+
+
+def _longest_first(runs: list[StudyRun], out: Path, jobs: int) -> list[StudyRun]:
+    """``runs`` in the order to hand them to ``jobs`` workers (:mod:`.schedule`): the longest
+    first by their expected particle-steps, a run that reuses a flow that another of them
+    develops (the first in study order of those that share it, when the cache does not hold it
+    yet) at least ``jobs`` places after that one."""
+    cfgs = [parse_config(r.config) for r in runs]
+    keys = [flow_cache_key(c) for c in cfgs]
+    developer: dict[str, int] = {}
+    for k, key in enumerate(keys):
+        if key not in developer and not (out / "cache" / f"flow_{key}.npz").exists():
+            developer[key] = k
+    waits = [None if developer.get(key, k) == k else developer[key] for k, key in enumerate(keys)]
+    costs = [
+        expected_cost(c, develops=developer.get(key) == k)
+        for k, (c, key) in enumerate(zip(cfgs, keys, strict=True))
+    ]
+    return [runs[k] for k in longest_first(costs, waits, max(1, jobs))]
 
 
 def _reconcile(store: RowStore, runs: list[StudyRun], out: Path) -> None:
@@ -331,8 +352,7 @@ def run_study(
             threads=1,
             flow_cache=str((out / "cache").resolve()),
         )
-        for r in runs
-        if not store.is_complete(r.name)
+        for r in _longest_first([r for r in runs if not store.is_complete(r.name)], out, jobs)
     ]
     ex = executor if executor is not None else LocalExecutor(max(1, jobs), threads=1)
     write_index()

@@ -1,0 +1,94 @@
+"""The order a study hands its runs to the workers (``studies.schedule``): the lubrication
+estimate of a transit's length against the paper study's measured transits, and the
+longest-first order with its rule for runs that reuse another's developed flow."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from mechanopore.config import parse_config
+from mechanopore.studies.paper import _longest_first, study_runs
+from mechanopore.studies.schedule import longest_first, transit_steps
+
+#: Transit steps of the paper study's seed-1 runs (``make study`` from a fresh clone,
+#: 2026-12-24, results.csv's ``transit_steps``).
+MEASURED = {"W8_s1": 226000, "W12_s1": 90900, "W16_s1": 51740, "straight_f0.04_s1": 30780}
+
+#: Worker seconds of each run of that study (results.csv's ``wall_time_s``).
+SECONDS = {
+    "W8_s1": 313, "W12_s1": 169, "W16_s1": 123, "straight_f0.04_s1": 87,
+    "straight_f0.06_s1": 75, "straight_f0.08_s1": 67, "straight_f0.2_s1": 70,
+    "straight_f0.5_s1": 239, "W8_s2": 240, "W12_s2": 98, "W16_s2": 60, "W8_s3": 239,
+    "W12_s3": 97, "W16_s3": 57,
+}  # fmt: skip
+
+
+def _cfg(name: str):
+    return parse_config(next(r for r in study_runs() if r.name == name).config)
+
+
+@pytest.mark.parametrize("name", list(MEASURED))
+def test_the_lubrication_estimate_is_within_15_percent_of_the_measured_transits(name):
+    est = transit_steps(_cfg(name))
+    assert abs(est / MEASURED[name] - 1) < 0.15, (name, est)
+
+
+def test_the_estimate_follows_the_flux():
+    """Narrower is slower (the resistance ∫ h⁻³ dx), half the force twice as long; capped by
+    the step limit, which is also the answer without a body force."""
+    w8, w12, w16 = (transit_steps(_cfg(f"W{w}_s1")) for w in (8, 12, 16))
+    assert w8 > w12 > w16
+    data = next(r for r in study_runs() if r.name == "W12_s1").config
+    half = parse_config(dict(data, flow=dict(data["flow"], body_force=0.03)))
+    assert transit_steps(half) == pytest.approx(2 * w12, rel=1e-12)
+    capped = dict(data, protocol=dict(data["protocol"], max_transit_steps=1000))
+    assert transit_steps(parse_config(capped)) == 1000
+    still = parse_config(dict(data, flow=dict(data["flow"], body_force=0.0)))
+    assert transit_steps(still) == still.protocol.max_transit_steps
+
+
+def test_longest_first_keeps_a_flows_reusers_a_round_behind_it():
+    assert longest_first([1.0, 5.0, 3.0], [None] * 3, 2) == [1, 2, 0]
+    # item 1 reuses item 0's flow: with two workers it goes two places after it
+    assert longest_first([10.0, 9.0, 8.0, 1.0], [None, 0, None, None], 2) == [0, 2, 1, 3]
+    assert longest_first([10.0, 9.0, 8.0, 1.0], [None, 0, None, None], 1) == [0, 1, 2, 3]
+    # nothing else left: the most expensive waiting one goes
+    assert longest_first([10.0, 9.0, 8.0], [None, 0, 0], 3) == [0, 1, 2]
+    with pytest.raises(ValueError):
+        longest_first([1.0], [], 1)
+
+
+def _makespan(order: list[str], jobs: int) -> float:
+    """Two workers taking the runs in ``order`` as they free up, with the measured times."""
+    free = [0.0] * jobs
+    for name in order:
+        k = free.index(min(free))
+        free[k] += SECONDS[name]
+    return max(free)
+
+
+def test_the_paper_study_in_this_order_ends_sooner():
+    """With the measured worker times the study's runs end 23 s sooner on two workers than in
+    the study's own order (997 s against 973 s, the even split 967 s), and each seed's runs of a
+    constriction come at least two places after the seed-1 run that develops its flow."""
+    runs = study_runs()
+    order = [r.name for r in _longest_first(runs, Path("/nonexistent"), 2)]
+    assert sorted(order) == sorted(r.name for r in runs)
+    assert _makespan(order, 2) < _makespan([r.name for r in runs], 2) - 20
+    assert _makespan(order, 2) < 1.02 * sum(SECONDS.values()) / 2
+    for w in ("W8", "W12", "W16"):
+        first = order.index(f"{w}_s1")
+        assert all(order.index(f"{w}_s{s}") >= first + 2 for s in (2, 3))
+
+
+def test_a_cached_flow_has_no_developer(tmp_path):
+    """With the W = 8 flow in the cache, no run develops it: its three seeds lead."""
+    from mechanopore.protocols.transit import flow_cache_key
+
+    runs = study_runs()
+    (tmp_path / "cache").mkdir()
+    (tmp_path / "cache" / f"flow_{flow_cache_key(_cfg('W8_s1'))}.npz").touch()
+    order = [r.name for r in _longest_first(runs, tmp_path, 2)]
+    assert set(order[:3]) == {"W8_s1", "W8_s2", "W8_s3"}
