@@ -157,10 +157,14 @@ unsafe fn drift8(c: &Plain, p: &StatePtrs, i: usize, out: &mut Group) -> u8 {
     let cx = _mm256_min_epi32(_mm256_max_epi32(cx, zero), _mm256_set1_epi32(c.ncx - 1));
     let cy = _mm256_min_epi32(_mm256_max_epi32(cy, zero), _mm256_set1_epi32(c.ncy - 1));
     let cell = _mm256_add_epi32(_mm256_mullo_epi32(cx, _mm256_set1_epi32(c.ncy)), cy);
-    // SAFETY: every cell index is clamped into the grid, which `quiet` covers.
-    let q = _mm256_i32gather_epi32::<4>(c.quiet.as_ptr(), cell);
+    // SAFETY: every cell index is clamped into the grid, whose words `quiet` holds.
+    let word = _mm256_i32gather_epi32::<4>(c.quiet.as_ptr(), _mm256_srli_epi32::<4>(cell));
+    // the cell's two bits (`Walls::quiet`: bits 2 (c mod 16) of word c / 16)
+    let shift = _mm256_slli_epi32::<1>(_mm256_and_si256(cell, _mm256_set1_epi32(15)));
+    let q = _mm256_srlv_epi32(word, shift);
     // the FAR bit of each lane as a byte (0 or 1), the CALM bit as the mask
-    let f = _mm512_cvtepi32_epi8(_mm512_zextsi256_si512(_mm256_srli_epi32::<1>(q)));
+    let far = _mm256_and_si256(_mm256_srli_epi32::<1>(q), _mm256_set1_epi32(1));
+    let f = _mm512_cvtepi32_epi8(_mm512_zextsi256_si512(far));
     _mm_storel_epi64(out.far.as_mut_ptr() as *mut __m128i, f);
     let calm = _mm256_and_si256(q, _mm256_set1_epi32(CALM));
     ok & !(_mm256_movemask_ps(_mm256_castsi256_ps(_mm256_cmpeq_epi32(calm, zero))) as u8)
@@ -218,11 +222,15 @@ unsafe fn drift4(c: &Plain, p: &StatePtrs, i: usize, out: &mut Group) -> u8 {
     let cx = _mm_min_epi32(_mm_max_epi32(cx, zero), _mm_set1_epi32(c.ncx - 1));
     let cy = _mm_min_epi32(_mm_max_epi32(cy, zero), _mm_set1_epi32(c.ncy - 1));
     let cell = _mm_add_epi32(_mm_mullo_epi32(cx, _mm_set1_epi32(c.ncy)), cy);
-    // SAFETY: every cell index is clamped into the grid, which `quiet` covers.
-    let q = _mm_i32gather_epi32::<4>(c.quiet.as_ptr(), cell);
+    // SAFETY: every cell index is clamped into the grid, whose words `quiet` holds.
+    let word = _mm_i32gather_epi32::<4>(c.quiet.as_ptr(), _mm_srli_epi32::<4>(cell));
+    // the cell's two bits, as in `drift8`
+    let shift = _mm_slli_epi32::<1>(_mm_and_si128(cell, _mm_set1_epi32(15)));
+    let q = _mm_srlv_epi32(word, shift);
     // the FAR bit of each lane as a byte (bytes 0, 4, 8, 12 of q >> 1 packed), CALM as the mask
     let bytes = _mm_setr_epi8(0, 4, 8, 12, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1, -1);
-    let f = _mm_shuffle_epi8(_mm_srli_epi32::<1>(q), bytes);
+    let far = _mm_and_si128(_mm_srli_epi32::<1>(q), _mm_set1_epi32(1));
+    let f = _mm_shuffle_epi8(far, bytes);
     out.far[..4].copy_from_slice(&(_mm_cvtsi128_si32(f) as u32).to_le_bytes());
     let calm = _mm_and_si128(q, _mm_set1_epi32(CALM));
     ok & !(_mm_movemask_ps(_mm_castsi128_ps(_mm_cmpeq_epi32(calm, zero))) as u8)

@@ -44,6 +44,8 @@ pub(crate) const FAR: i32 = 2;
 /// the finer they are, the nearer to a wall the flags reach (a cell is calm when no boundary
 /// comes within its half diagonal, far when none comes within the cutoff plus it).
 pub(crate) const QUIET_SPLIT: usize = 2;
+/// Quiet cells a word of [`Walls::quiet`] holds (two bits each).
+pub(crate) const QUIET_PER_WORD: usize = 16;
 
 #[derive(Debug, Clone, Copy)]
 struct Candidate {
@@ -64,7 +66,8 @@ pub struct Walls {
     ncy: usize,
     csx: f64,
     csy: f64,
-    /// Per cell of the quiet grid, the bits [`CALM`] and [`FAR`] (`Walls::quiet`).
+    /// Per cell of the quiet grid, the bits [`CALM`] and [`FAR`], sixteen cells a word
+    /// (`Walls::quiet`).
     quiet: Vec<i32>,
     /// The quiet grid: cell width, height, count along x and y.
     qcsx: f64,
@@ -261,7 +264,7 @@ impl Walls {
         let half_diag = 0.5 * (cs.0 * cs.0 + cs.1 * cs.1).sqrt();
         let room = |d: f64| d * (1.0 + 1e-9) + 1e-9;
         let (clear, far) = (room(half_diag), room(cutoff + half_diag));
-        let mut quiet = Vec::with_capacity(ncx * ncy);
+        let mut quiet = vec![0i32; (ncx * ncy).div_ceil(QUIET_PER_WORD)];
         for cx in 0..ncx {
             for cy in 0..ncy {
                 let (px, py) = ((cx as f64 + 0.5) * cs.0, (cy as f64 + 0.5) * cs.1);
@@ -275,7 +278,9 @@ impl Walls {
                     && Walls::nearest_brute(segments, npl, lx, px, py)
                         .iter()
                         .all(|n| n.signed > 0.0);
-                quiet.push((calm as i32 * CALM) | ((calm && nearest > far) as i32 * FAR));
+                let bits = (calm as i32 * CALM) | ((calm && nearest > far) as i32 * FAR);
+                let c = cx * ncy + cy;
+                quiet[c / QUIET_PER_WORD] |= bits << (2 * (c % QUIET_PER_WORD));
             }
         }
         quiet
@@ -317,11 +322,19 @@ impl Walls {
     /// fluid side of every polyline: a particle that lands there crossed no wall,
     /// `Walls::cross_in` finds it on the fluid side of every polyline it visits), and the bit
     /// [`FAR`] where it is calm and no boundary comes within the wall cutoff of any of its
-    /// points (a particle there feels no wall). The drift's vector path reads it with a
-    /// gather, hence `i32`.
+    /// points (a particle there feels no wall). Two bits a cell, sixteen cells a word (cell c in
+    /// bits 2 (c mod 16) and up of word c / 16), so that the table of a paper channel's 48 000
+    /// cells (12 KB) stays in the L1 cache: the drift's vector path reads it with a gather of
+    /// words, hence `i32`. [`Walls::quiet_bits`] unpacks one cell.
     #[inline(always)]
     pub fn quiet(&self) -> &[i32] {
         &self.quiet
+    }
+
+    /// The [`CALM`] and [`FAR`] bits of quiet cell `c`.
+    #[inline(always)]
+    pub fn quiet_bits(&self, c: usize) -> i32 {
+        (self.quiet[c / QUIET_PER_WORD] >> (2 * (c % QUIET_PER_WORD))) & (CALM | FAR)
     }
 
     /// The quiet grid: (cell width, cell height, cells along x, cells along y); a point's cell
@@ -337,7 +350,7 @@ impl Walls {
     pub fn is_far(&self, x: f64, y: f64) -> bool {
         let cx = ((x / self.qcsx) as isize).clamp(0, self.qncx as isize - 1) as usize;
         let cy = ((y / self.qcsy) as isize).clamp(0, self.qncy as isize - 1) as usize;
-        self.quiet[cx * self.qncy + cy] & FAR != 0
+        self.quiet_bits(cx * self.qncy + cy) & FAR != 0
     }
 
     /// Whether the cell has no wall within reach and lies inside a wall.
@@ -445,7 +458,7 @@ mod tests {
             assert_eq!((qncx, qncy), (QUIET_SPLIT * ncx, QUIET_SPLIT * ncy));
             let (mut calm, mut far_only_calm) = (0, 0);
             for c in 0..qncx * qncy {
-                let q = w.quiet()[c];
+                let q = w.quiet_bits(c);
                 if q & FAR != 0 {
                     assert!(q & CALM != 0, "cell {c} is far but not calm");
                 }
