@@ -18,9 +18,9 @@
 //! and truncation), the cell's far flag (gathered with the calm bit), and the same bounce-back
 //! candidates in index order. Calm reaches closer to a wall than far does (a boundary beyond
 //! the cell's half diagonal, where far needs none within the wall cutoff plus it). The quiet
-//! cells are the candidate cells split in two along each axis (`QUIET_SPLIT`), so the band
-//! beside a flat wall that goes through the scalar code is half a list cell deep, and the
-//! particles searched by the wall pass reach 1.7 rc from a wall instead of 2.9 (bench/RESULTS.md).
+//! cells are the candidate cells split in three along each axis (`QUIET_SPLIT`), so the band
+//! beside a flat wall that goes through the scalar code is 0.47 rc deep, and the particles
+//! searched by the wall pass reach 1.47 rc from a wall instead of 2.9 (bench/RESULTS.md).
 //! The
 //! group's lanes that are not the plain case (a particle near a wall, one that wraps or steps
 //! too far) then go through the scalar code, in index order, each on its own data (a lane's

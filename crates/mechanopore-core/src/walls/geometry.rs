@@ -43,7 +43,7 @@ pub(crate) const FAR: i32 = 2;
 /// The quiet grid's cells are the candidate grid's split this many times along each axis:
 /// the finer they are, the nearer to a wall the flags reach (a cell is calm when no boundary
 /// comes within its half diagonal, far when none comes within the cutoff plus it).
-pub(crate) const QUIET_SPLIT: usize = 2;
+pub(crate) const QUIET_SPLIT: usize = 3;
 /// Quiet cells a word of [`Walls::quiet`] holds (two bits each).
 pub(crate) const QUIET_PER_WORD: usize = 16;
 
@@ -443,7 +443,7 @@ mod tests {
 
     /// Every point of a calm cell is fluid: in the paper's constriction (its ramps, ridges
     /// and the solid under them; candidate cells of 1 × 1 and of 1.25 × 0.8, the engine's reach
-    /// 1.5, quiet cells half as wide and high), 16 random points and the 4 corners of each calm
+    /// 1.5, quiet cells a third as wide and high), 16 random points and the 4 corners of each calm
     /// cell are on the fluid side of every polyline (brute force) and `penetrates` (the
     /// crossing rule's test) finds none inside; those of a far cell are also beyond the wall
     /// cutoff of every polyline. Every far cell is calm, and there are calm cells that are not
