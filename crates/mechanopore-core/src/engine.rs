@@ -123,15 +123,7 @@ impl Engine {
         // the engine keeps these buffers for its lifetime
         state.shrink_to_fit();
         let grid = Grid::new(&model);
-        let walls = Walls::new(
-            &model.polylines,
-            model.lx,
-            model.ly,
-            grid.ncx,
-            grid.ncy,
-            model.wall.r_cut + 0.5 * model.grid_cutoff(),
-            model.wall.r_cut,
-        );
+        let walls = Walls::of_model(&model, grid.ncx, grid.ncy);
         let pool = Pool::new(threads)?;
         let min_cut = model
             .pairs

@@ -592,16 +592,7 @@ mod tests {
         let polylines = crate::testing::paper_constriction();
         let model = Model::paper_fluid(300.0, 40.0, false, polylines);
         let grid = crate::neighbors::cells::Grid::new(&model);
-        let reach = model.wall.r_cut + 0.5 * model.grid_cutoff();
-        let walls = Walls::new(
-            &model.polylines,
-            300.0,
-            40.0,
-            grid.ncx,
-            grid.ncy,
-            reach,
-            model.wall.r_cut,
-        );
+        let walls = Walls::of_model(&model, grid.ncx, grid.ncy);
         let mut rnd = crate::testing::uniform(7);
         let mut st = State::default();
         while st.len() < n {

@@ -8,7 +8,7 @@
 //! normal at interior feet and the pseudo-normal n_in + n_out at vertices, which is correct at
 //! both convex and re-entrant corners.
 
-use crate::model::{FluidSide, PolylineModel};
+use crate::model::{FluidSide, Model, PolylineModel};
 
 /// A wall segment with its fluid-side unit normal and the pseudo-normals of its end points.
 #[derive(Debug, Clone, Copy)]
@@ -284,6 +284,21 @@ impl Walls {
             }
         }
         quiet
+    }
+
+    /// The walls of `model` on its list's grid of `ncx` × `ncy` cells: candidates within the
+    /// wall cutoff plus half the grid cutoff (the crossing rule's reach), the quiet flags for
+    /// the wall cutoff. What the engine builds.
+    pub(crate) fn of_model(model: &Model, ncx: usize, ncy: usize) -> Walls {
+        Walls::new(
+            &model.polylines,
+            model.lx,
+            model.ly,
+            ncx,
+            ncy,
+            model.wall.r_cut + 0.5 * model.grid_cutoff(),
+            model.wall.r_cut,
+        )
     }
 
     fn nearest_brute(segments: &[Segment], npl: usize, lx: f64, px: f64, py: f64) -> Vec<Nearest> {
