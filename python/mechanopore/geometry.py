@@ -47,6 +47,7 @@ __all__ = [
     "constriction_channel",
     "fill_fluid",
     "fluid_area",
+    "gap_between_walls",
     "in_fluid",
     "nearest_point_on_polyline",
     "nearest_point_on_segment",
@@ -669,6 +670,16 @@ def _wall_y_at(points: np.ndarray, xs: np.ndarray, lower: bool) -> np.ndarray:
     return out
 
 
+def gap_between_walls(channel: Channel, xs: np.ndarray) -> np.ndarray | None:
+    """The height between the bottom and the top wall at each x of ``xs`` (None unless two
+    walls bound the channel, :meth:`Channel.bottom_and_top`)."""
+    pair = channel.bottom_and_top()
+    if pair is None:
+        return None
+    bottom, top = pair
+    return _wall_y_at(top.points, xs, lower=False) - _wall_y_at(bottom.points, xs, lower=True)
+
+
 def check_fits(channel: Channel, diameter: float) -> str | None:
     """Whether a disc (a capsule) of ``diameter`` fits in the channel's inlet.
 
@@ -703,9 +714,7 @@ def check_fits(channel: Channel, diameter: float) -> str | None:
         bottom, top = pair
         xs = np.concatenate([[0.0, x_end], bottom.points[:, 0], top.points[:, 0]])
         xs = np.unique(xs[(xs >= 0.0) & (xs <= x_end)])
-        gap = float(
-            np.min(_wall_y_at(top.points, xs, lower=False) - _wall_y_at(bottom.points, xs, True))
-        )
+        gap = float(np.min(gap_between_walls(channel, xs)))
         if diameter >= gap:
             region = "the channel" if x_end >= length else "the inlet"
             return (

@@ -40,22 +40,13 @@ __all__ = ["ETA_APPARENT", "expected_cost", "longest_first", "transit_steps"]
 ETA_APPARENT = 9.6
 
 
-def _gap(cfg: RunConfig, xs: np.ndarray) -> np.ndarray | None:
-    """The channel's height between its two walls at each x (None without two such walls)."""
-    pair = cfg.channel.to_geometry().bottom_and_top()
-    if pair is None:
-        return None
-    bottom, top = pair
-    return geometry._wall_y_at(top.points, xs, False) - geometry._wall_y_at(bottom.points, xs, True)
-
-
 def transit_steps(cfg: RunConfig, bins: int = 3000) -> float:
     """The steps the capsule takes from its start to ``protocol.target_x`` riding with the
     lubrication estimate of the mean flow (module docs), at most ``protocol.max_transit_steps``
     (which it is for a channel without two walls or without a body force)."""
     p, length = cfg.protocol, float(cfg.channel.length)
     xs = (np.arange(bins) + 0.5) * (length / bins)
-    h = _gap(cfg, xs)
+    h = geometry.gap_between_walls(cfg.channel.to_geometry(), xs)
     force = float(cfg.flow.body_force)
     if h is None or not np.all(h > 0) or not force > 0:
         return float(p.max_transit_steps)
