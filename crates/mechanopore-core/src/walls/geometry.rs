@@ -35,7 +35,6 @@ pub struct Nearest {
     pub signed: f64,
 }
 
-/// A candidate segment for one cell: the segment and the x shift of its periodic image.
 /// [`Walls::quiet`]'s bit of a cell that is fluid throughout.
 pub(crate) const CALM: i32 = 1;
 /// [`Walls::quiet`]'s bit of a calm cell that no wall segment comes within the wall cutoff of.
@@ -47,6 +46,7 @@ pub(crate) const QUIET_SPLIT: usize = 3;
 /// Quiet cells a word of [`Walls::quiet`] holds (two bits each).
 pub(crate) const QUIET_PER_WORD: usize = 16;
 
+/// A candidate segment for one cell: the segment and the x shift of its periodic image.
 #[derive(Debug, Clone, Copy)]
 struct Candidate {
     segment: u32,
@@ -268,16 +268,13 @@ impl Walls {
         for cx in 0..ncx {
             for cy in 0..ncy {
                 let (px, py) = ((cx as f64 + 0.5) * cs.0, (cy as f64 + 0.5) * cs.1);
-                let mut nearest = f64::INFINITY;
-                for s in segments {
-                    for shift_x in [0.0, -lx, lx] {
-                        nearest = nearest.min(foot(s, shift_x, px, py).3.sqrt());
-                    }
-                }
-                let calm = nearest > clear
-                    && Walls::nearest_brute(segments, npl, lx, px, py)
-                        .iter()
-                        .all(|n| n.signed > 0.0);
+                // each polyline's nearest point; the nearest of them is the nearest boundary
+                let near = Walls::nearest_brute(segments, npl, lx, px, py);
+                let nearest = near
+                    .iter()
+                    .map(|n| n.signed.abs())
+                    .fold(f64::INFINITY, f64::min);
+                let calm = nearest > clear && near.iter().all(|n| n.signed > 0.0);
                 let bits = (calm as i32 * CALM) | ((calm && nearest > far) as i32 * FAR);
                 let c = cx * ncy + cy;
                 quiet[c / QUIET_PER_WORD] |= bits << (2 * (c % QUIET_PER_WORD));
