@@ -501,7 +501,13 @@ impl VerletList {
                     continue;
                 }
                 let (spans, ns) = self.spans(cx, cy);
+                let most: usize = spans[..ns].iter().map(|s| s.t1 - s.t0).sum();
                 for i in s0..s1 {
+                    // room for every candidate, the vector tests' whole last stores and the
+                    // fill, made here once: with a possible reallocation inside the candidate
+                    // tests, the probe's values went through the stack and their reload
+                    // missed the store forwarding (13 % of a rebuild)
+                    reserve_some(j, most + (ns + 1) * 2 * LANES);
                     let first = j.len();
                     for (k, s) in spans[..ns].iter().enumerate() {
                         // the first span starts with i's own cell: from i + 1
@@ -523,7 +529,6 @@ impl VerletList {
                     } else {
                         (LANES - listed % LANES) % LANES
                     };
-                    reserve_some(j, fill);
                     j.extend(std::iter::repeat_n(i as u32, fill));
                     let g = j.len() / LANES - 1;
                     if last.len() <= g / 64 {
@@ -675,7 +680,9 @@ impl<'a> Probe<'a> {
 }
 
 /// Appends to `j` every neighbour k of `q` in [t0, t1), in k order; the vector ways use the
-/// same IEEE operations per candidate.
+/// same IEEE operations per candidate. `j` must have room for t1 − t0 + 2 `LANES` more entries
+/// (the vector ways store whole registers; a reallocation in here sent the probe's values
+/// through the stack, bench/RESULTS.md).
 #[inline(always)]
 fn near(j: &mut Vec<u32>, q: Probe, t0: usize, t1: usize, way: Near) {
     let (xi, yi, x, y, r2) = q.parts();
@@ -684,15 +691,14 @@ fn near(j: &mut Vec<u32>, q: Probe, t0: usize, t1: usize, way: Near) {
     match way {
         // SAFETY: Avx2 and Avx512 are chosen only where the CPU has them; the loads stay below
         // t1 <= len (the AVX-512 ones masked there).
-        Near::Avx2 => k = unsafe { near_avx2(j, q, t0, t1) },
+        Near::Avx2 => k = unsafe { near_avx2(j, xi, yi, r2, x, y, t0, t1) },
         Near::Avx512 => {
-            unsafe { near_avx512(j, q, t0, t1) };
+            unsafe { near_avx512(j, xi, yi, r2, x, y, t0, t1) };
             return;
         }
         Near::Scalar => {}
     }
     let _ = way;
-    reserve_some(j, t1.saturating_sub(k));
     for k in k..t1 {
         let (dx, dy) = (xi - x[k], yi - y[k]);
         if dx * dx + dy * dy < r2 {
@@ -704,11 +710,20 @@ fn near(j: &mut Vec<u32>, q: Probe, t0: usize, t1: usize, way: Near) {
 /// `near` over the whole groups of four from t0; returns where the scalar tail starts.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn near_avx2(j: &mut Vec<u32>, q: Probe, t0: usize, t1: usize) -> usize {
+#[allow(clippy::too_many_arguments)]
+unsafe fn near_avx2(
+    j: &mut Vec<u32>,
+    xi: f64,
+    yi: f64,
+    r2: f64,
+    x: &[f64],
+    y: &[f64],
+    t0: usize,
+    t1: usize,
+) -> usize {
     use std::arch::x86_64::*;
-    let (xi, yi, x, y, r2) = q.parts();
     assert!(t1 <= x.len() && t1 <= y.len());
-    reserve_some(j, t1.saturating_sub(t0) + LANES);
+    assert!(j.capacity() - j.len() >= t1.saturating_sub(t0) + LANES);
     let (vxi, vyi, vr2) = (_mm256_set1_pd(xi), _mm256_set1_pd(yi), _mm256_set1_pd(r2));
     let p = j.as_mut_ptr();
     let mut len = j.len();
@@ -736,11 +751,20 @@ unsafe fn near_avx2(j: &mut Vec<u32>, q: Probe, t0: usize, t1: usize) -> usize {
 /// masked off (a masked load reads nothing there).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
-unsafe fn near_avx512(j: &mut Vec<u32>, q: Probe, t0: usize, t1: usize) {
+#[allow(clippy::too_many_arguments)]
+unsafe fn near_avx512(
+    j: &mut Vec<u32>,
+    xi: f64,
+    yi: f64,
+    r2: f64,
+    x: &[f64],
+    y: &[f64],
+    t0: usize,
+    t1: usize,
+) {
     use std::arch::x86_64::*;
-    let (xi, yi, x, y, r2) = q.parts();
     assert!(t1 <= x.len() && t1 <= y.len());
-    reserve_some(j, t1.saturating_sub(t0) + 2 * LANES);
+    assert!(j.capacity() - j.len() >= t1.saturating_sub(t0) + 2 * LANES);
     let (vxi, vyi, vr2) = (_mm512_set1_pd(xi), _mm512_set1_pd(yi), _mm512_set1_pd(r2));
     let lane = _mm512_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7, 0, 0, 0, 0, 0, 0, 0, 0);
     let p = j.as_mut_ptr();
@@ -1441,7 +1465,9 @@ mod tests {
                 let lists: Vec<Vec<u32>> = ways
                     .iter()
                     .map(|&w| {
-                        let mut j = vec![7u32];
+                        // the caller's reserve (`list_strip_with`): the vector ways' stores
+                        let mut j = Vec::with_capacity(1 + t1 - t0 + 2 * LANES);
+                        j.push(7u32);
                         let q = Probe {
                             xi,
                             yi,
