@@ -460,6 +460,38 @@ def test_skin_must_be_finite_and_positive(skin):
     assert "run.skin" in str(info.value)
 
 
+@pytest.mark.parametrize("field, value", [("skin", 0.7), ("sort_every", 20)])
+def test_the_list_fields_name_their_own_developed_flow_but_share_the_reference(
+    monkeypatch, field, value
+):
+    """The list's fields change a trajectory's bits (its cell order), not its physics: a flow
+    developed with other values is another cache entry, and the quiescent reference is made
+    with the defaults whatever the run's, so one reference serves both."""
+    from mechanopore.protocols import transit
+
+    base = {"channel": {"kind": "constriction"}, "capsule": {"enabled": True}}
+    default, other = parse_config(base), parse_config(base | {"run": {field: value}})
+    assert transit.flow_cache_key(default) != transit.flow_cache_key(other)
+    # the defaults named explicitly keep the names of before
+    named = parse_config(base | {"run": {field: getattr(default.run, field)}})
+    assert transit.flow_cache_key(named) == transit.flow_cache_key(default)
+    assert transit.quiescent_cache_key(other) == transit.quiescent_cache_key(default)
+    seen = []
+
+    class Made(Exception):
+        pass
+
+    def capture(model, *args, **kwargs):
+        seen.append(model)
+        raise Made
+
+    monkeypatch.setattr(transit, "make_engine", capture)
+    with pytest.raises(Made):
+        transit._quiescent(other, 1)
+    assert seen[0]["skin"] == default.run.skin
+    assert seen[0]["sort_every"] == default.run.sort_every
+
+
 def test_the_stored_hashes_do_not_move_when_a_neutral_field_is_added():
     """Finished rows and caches are found by hashes of the configuration. A field added with a
     default that reproduces the bits of before (config.HASH_NEUTRAL) must not move them, or every

@@ -45,6 +45,7 @@ import numpy as np
 from mechanopore.analysis.fields import field_means
 from mechanopore.config import (
     RunConfig,
+    RunSettings,
     dump_config,
     hash_view,
     load_config,
@@ -209,6 +210,9 @@ def _quiescent(cfg: RunConfig, threads: int) -> dict[str, Any]:
             flow={"body_force": 0.0},
             capsule=dict(cfg.capsule.model_dump(), centres=[[box / 2, box / 2]]),
             protocol=dict(cfg.protocol.model_dump(), target_x=box),
+            # the list's defaults whatever the run's (they change the bits, never the physics),
+            # so that runs differing only in them share one reference (its key leaves them out)
+            run=dict(cfg.run.model_dump(), **_list_defaults()),
         )
     )
     # physics.md §6.1: fill and soft-start the fluid first, then place the capsule in the
@@ -284,9 +288,27 @@ def flow_cache_key(cfg: RunConfig) -> str:
             **({"tiles": p.develop_tiles} if p.develop_tiles > 1 else {}),
             "field_bin": cfg.run.field_bin,
             "soft": [cfg.run.soft_start_steps, cfg.run.soft_start_dt_factor],
+            # the list's parameters change the bits (the cell order), not the physics; only
+            # when not the defaults, so that the caches of default runs keep their names
+            **_list_key(cfg.run),
             "trajectory_version": trajectory_version(),
         }
     )
+
+
+#: The neighbour list's fields of ``[run]``: speed only, but the trajectory's bits depend on them.
+LIST_FIELDS = ("sort_every", "skin")
+
+
+def _list_defaults() -> dict[str, Any]:
+    """The defaults of ``LIST_FIELDS``."""
+    defaults = RunSettings()
+    return {key: getattr(defaults, key) for key in LIST_FIELDS}
+
+
+def _list_key(run: RunSettings) -> dict[str, Any]:
+    """``LIST_FIELDS`` of ``run`` for :func:`flow_cache_key`, where not the defaults."""
+    return {k: getattr(run, k) for k, v in _list_defaults().items() if getattr(run, k) != v}
 
 
 def developed_flow(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[str, Any]:

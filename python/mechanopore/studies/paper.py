@@ -56,6 +56,19 @@ TILES = 5
 UNTILED_FORCE = 0.5
 
 
+#: The Verlet skin (rc) of the straight runs at ``UNTILED_FORCE`` and above, where the default
+#: 0.3 is rebuilt every second step: at f = 0.5 the developed flow's list lasted 2.0 steps at
+#: 0.3 and 4.4 at 0.7, and a step took 0.84 times as long (two interleaved series of five
+#: 2 000-step runs from the developed flow, 2026-12-24; docs/decisions.md). Speed only: the
+#: forces do not depend on it, the bits of the trajectory do.
+FAST_SKIN = 0.7
+
+
+def _run_section(run: dict[str, Any], width: float | None, force: float) -> dict[str, Any]:
+    """``run`` of a study run: ``FAST_SKIN`` for the fastest straight flows."""
+    return dict(run, skin=FAST_SKIN) if width is None and force >= UNTILED_FORCE else run
+
+
 def _tiles(width: float | None, force: float) -> int:
     """``protocol.develop_tiles`` of a run: a straight channel's flow is developed in a
     periodic fifth of it, tiled and confirmed in the whole channel (docs/decisions.md), except
@@ -162,7 +175,7 @@ def study_runs(
             "flow": {"body_force": force},
             "capsule": capsule,
             "protocol": dict(protocol, develop_tiles=_tiles(width, force)),
-            "run": dict(run, seed=seed),
+            "run": dict(_run_section(run, width, force), seed=seed),
         }
         cfg = parse_config(data)
         runs.append(
