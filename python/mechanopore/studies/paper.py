@@ -58,9 +58,9 @@ UNTILED_FORCE = 0.5
 
 #: The Verlet skin (rc) of the straight runs at ``UNTILED_FORCE`` and above, where the default
 #: 0.3 is rebuilt every second step: at f = 0.5 the developed flow's list lasted 2.0 steps at
-#: 0.3 and 4.4 at 0.7, and a step took 0.84 times as long (two interleaved series of five
-#: 2 000-step runs from the developed flow, 2026-12-24; docs/decisions.md). Speed only: the
-#: forces do not depend on it, the bits of the trajectory do.
+#: 0.3 and 4.4 at 0.7, and a step took 0.84–0.90 times as long (alternated 2 000-step runs
+#: from the developed flow, 2026-12-24; docs/decisions.md). Speed only: the forces do not
+#: depend on it, the bits of the trajectory do.
 FAST_SKIN = 0.7
 
 
