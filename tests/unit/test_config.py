@@ -460,13 +460,14 @@ def test_skin_must_be_finite_and_positive(skin):
     assert "run.skin" in str(info.value)
 
 
-@pytest.mark.parametrize("field, value", [("skin", 0.7), ("sort_every", 20)])
+@pytest.mark.parametrize("field, value", [("skin", 0.7), ("sort_every", 20), ("fields_every", 5)])
 def test_the_list_fields_name_their_own_developed_flow_but_share_the_reference(
     monkeypatch, field, value
 ):
-    """The list's fields change a trajectory's bits (its cell order), not its physics: a flow
-    developed with other values is another cache entry, and the quiescent reference is made
-    with the defaults whatever the run's, so one reference serves both."""
+    """The list's fields change a trajectory's bits (its cell order), not its physics, and
+    fields_every the developed flow's binned fields: a flow developed with other values is
+    another cache entry, and the quiescent reference (no fields; made with the list's defaults
+    whatever the run's) is one for both."""
     from mechanopore.protocols import transit
 
     base = {"channel": {"kind": "constriction"}, "capsule": {"enabled": True}}

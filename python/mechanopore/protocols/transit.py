@@ -288,9 +288,10 @@ def flow_cache_key(cfg: RunConfig) -> str:
             **({"tiles": p.develop_tiles} if p.develop_tiles > 1 else {}),
             "field_bin": cfg.run.field_bin,
             "soft": [cfg.run.soft_start_steps, cfg.run.soft_start_dt_factor],
-            # the list's parameters change the bits (the cell order), not the physics; only
-            # when not the defaults, so that the caches of default runs keep their names
-            **_list_key(cfg.run),
+            # the list's parameters change the bits (the cell order), not the physics, and
+            # fields_every the binned fields; only when not the defaults, so that the caches
+            # of default runs keep their names
+            **_late_key(cfg.run),
             "trajectory_version": trajectory_version(),
         }
     )
@@ -300,15 +301,27 @@ def flow_cache_key(cfg: RunConfig) -> str:
 LIST_FIELDS = ("sort_every", "skin")
 
 
+#: The fields of ``[run]`` a developed flow depends on that its cache key once left out: the
+#: list's, and the fields' sampling interval.
+LATE_KEY_FIELDS = (*LIST_FIELDS, "fields_every")
+
+
+def _defaults(keys: tuple[str, ...]) -> dict[str, Any]:
+    """The defaults of the ``[run]`` fields ``keys``."""
+    defaults = RunSettings()
+    return {key: getattr(defaults, key) for key in keys}
+
+
 def _list_defaults() -> dict[str, Any]:
     """The defaults of ``LIST_FIELDS``."""
-    defaults = RunSettings()
-    return {key: getattr(defaults, key) for key in LIST_FIELDS}
+    return _defaults(LIST_FIELDS)
 
 
-def _list_key(run: RunSettings) -> dict[str, Any]:
-    """``LIST_FIELDS`` of ``run`` for :func:`flow_cache_key`, where not the defaults."""
-    return {k: getattr(run, k) for k, v in _list_defaults().items() if getattr(run, k) != v}
+def _late_key(run: RunSettings) -> dict[str, Any]:
+    """``LATE_KEY_FIELDS`` of ``run`` for :func:`flow_cache_key`, where not the defaults."""
+    return {
+        k: getattr(run, k) for k, v in _defaults(LATE_KEY_FIELDS).items() if getattr(run, k) != v
+    }
 
 
 def developed_flow(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[str, Any]:
