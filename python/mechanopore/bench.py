@@ -16,7 +16,12 @@ membrane, and the impermeable membrane with bending (k_b = 5); the three are tim
 interleaved rounds and the median of each is printed with its cost over the permeable ring.
 
 Each case is timed after a soft start and 200 warm-up steps; LAMMPS runs in the same invocation so
-the ratio is taken on the same machine state. Timings are noisy (±5–10 %): compare ratios.
+the ratio is taken on the same machine state. Timings are noisy (±5–10 %, far more on a shared
+host): with ``--rounds R`` (default 3) every case of a thread count and LAMMPS are timed in R
+interleaved rounds, the median is printed with the spread of the rounds ((max − min) / median),
+and the ratios are of medians. A spread above ``NOISY_SPREAD`` is said, and so is a two-thread
+step faster than ``SUPERLINEAR`` times the one-thread step's speed, which two cores cannot give:
+the host took CPU time away during one of them, and that line's verdict is not to be trusted.
 """
 
 from __future__ import annotations
@@ -86,15 +91,16 @@ def _release_freed() -> bool:
     return True
 
 
-def time_engine(
-    case: str,
-    threads: int,
-    steps: int,
-    lx: float = 300.0,
-    ly: float = 40.0,
-    precision: str = DEFAULT_PRECISION,
-) -> dict[str, Any]:
-    """ns per particle-step of one case, the pair kernel in ``precision``."""
+#: A spread of the rounds ((max − min) / median) above this is said: a noisy host.
+NOISY_SPREAD = 0.10
+#: Two threads faster than this times one thread's speed cannot be the engine on two cores.
+SUPERLINEAR = 2.1
+
+
+def _warm_engine(
+    case: str, threads: int, lx: float, ly: float, precision: str
+) -> tuple[Any, dict[str, Any]]:
+    """An engine of one case after its soft start and 200 warm-up steps, and its memory."""
     cfg = _config(case, lx, ly, precision)
     released = _release_freed()
     rss0 = _rss_bytes()
@@ -106,20 +112,12 @@ def time_engine(
     kept = rss = _rss_bytes() - rss0
     if released and _release_freed():
         rss = _rss_bytes() - rss0
-    t0 = time.perf_counter()
-    e.run(steps)
-    secs = time.perf_counter() - t0
     n = e.n
-    th = e.thermo()
-    return {
+    return e, {
         "case": case,
         "precision": precision,
         "threads": threads,
         "N": n,
-        "steps": steps,
-        "seconds": secs,
-        "ns_per_particle_step": secs * 1e9 / (n * steps),
-        "kin_x": th["kin_x"],
         # growth of this process's RSS once the allocator has handed back what was freed
         # (`_release_freed`; where it cannot, the growth as it is): the engine's memory
         "bytes_per_particle": rss / n,
@@ -127,6 +125,91 @@ def time_engine(
         "kept_bytes_per_particle": kept / n,
         # the engine's own buffers (their capacities)
         "buffer_bytes_per_particle": sum(b for _, b in e.heap_bytes()) / n,
+    }
+
+
+def _timed(e: Any, steps: int) -> float:
+    """ns per particle-step of ``steps`` steps of ``e``."""
+    t0 = time.perf_counter()
+    e.run(steps)
+    return (time.perf_counter() - t0) * 1e9 / (e.n * steps)
+
+
+def _median(values: list[float]) -> float:
+    v = sorted(values)
+    k = len(v) // 2
+    return v[k] if len(v) % 2 else 0.5 * (v[k - 1] + v[k])
+
+
+def _spread(values: list[float]) -> float:
+    """(max − min) / median of the rounds (0 for one round)."""
+    return (max(values) - min(values)) / _median(values)
+
+
+def time_engine(
+    case: str,
+    threads: int,
+    steps: int,
+    lx: float = 300.0,
+    ly: float = 40.0,
+    precision: str = DEFAULT_PRECISION,
+) -> dict[str, Any]:
+    """ns per particle-step of one case, the pair kernel in ``precision`` (one timing)."""
+    e, row = _warm_engine(case, threads, lx, ly, precision)
+    ns = _timed(e, steps)
+    return row | {
+        "steps": steps,
+        "seconds": ns * e.n * steps * 1e-9,
+        "ns_per_particle_step": ns,
+        "kin_x": e.thermo()["kin_x"],
+    }
+
+
+def time_cases(
+    cases: list[tuple[str, str]],
+    threads: int,
+    steps: int,
+    rounds: int,
+    lammps: bool,
+) -> tuple[list[dict[str, Any]], dict[str, Any] | None]:
+    """Every (case, precision) of ``cases`` on ``threads`` threads and, with ``lammps``, LAMMPS on
+    as many ranks, in ``rounds`` interleaved rounds (LAMMPS first in each): the rows with the
+    median ns per particle-step, the rounds and their spread, and LAMMPS's row likewise (None
+    when it was not timed; with ``error`` when a round failed)."""
+    built = [_warm_engine(case, threads, 300.0, 40.0, p) for case, p in cases]
+    ours: list[list[float]] = [[] for _ in built]
+    ref: list[float] = []
+    error: str | None = None
+    for _ in range(rounds):
+        if lammps and error is None:
+            r = time_lammps(threads, steps)
+            if r is None:
+                lammps = False
+            elif "error" in r:
+                error = r["error"]
+            else:
+                ref.append(r["ns_per_particle_step"])
+        for (e, _row), times in zip(built, ours, strict=True):
+            times.append(_timed(e, steps))
+    rows = [
+        row
+        | {
+            "steps": steps,
+            "rounds": times,
+            "spread": _spread(times),
+            "ns_per_particle_step": _median(times),
+        }
+        for (_e, row), times in zip(built, ours, strict=True)
+    ]
+    if error is not None:
+        return rows, {"error": error}
+    if not ref:
+        return rows, None
+    return rows, {
+        "threads": threads,
+        "rounds": ref,
+        "spread": _spread(ref),
+        "ns_per_particle_step": _median(ref),
     }
 
 
@@ -263,9 +346,11 @@ def run_bench(
     console: Any,
     capsule: bool = False,
     precisions: tuple[str, ...] = (DEFAULT_PRECISION,),
+    rounds: int = 3,
 ) -> int:
     """Prints a table of ns per particle-step and ratios to LAMMPS; returns an exit code.
-    Each case runs once per pair precision in ``precisions``."""
+    Each case runs once per pair precision in ``precisions``, in ``rounds`` interleaved rounds
+    with LAMMPS (module docs)."""
     rows = []
     if lammps and lammps_runner() is None:
         # said on screen and in what the command prints, never dropped in silence
@@ -275,30 +360,47 @@ def run_bench(
             "~/.cache/mechanopore-lammps on first use), or set MECHANOPORE_LAMMPS_RUNNER to a "
             "script with the same interface; --no-lammps skips the comparison."
         )
+    cases = [(c, p) for c in ("dpd", "fdpd", "fdpd-walls") for p in precisions]
+    noisy: list[str] = []
     for t in threads:
-        ref = time_lammps(t, steps) if lammps else None
+        found, ref = time_cases(cases, t, steps, rounds, lammps)
         if ref is not None and "error" in ref:
             console.print(f"LAMMPS failed: {ref['error']}")
             ref = None
-        for case, precision in [(c, p) for c in ("dpd", "fdpd", "fdpd-walls") for p in precisions]:
-            r = time_engine(case, t, steps, precision=precision)
+        if ref is not None:
+            console.print(
+                f"lammps style=dpd threads={t} ns_per_particle_step="
+                f"{ref['ns_per_particle_step']:.1f} rounds={len(ref['rounds'])} "
+                f"spread={100 * ref['spread']:.0f}%"
+            )
+            if ref["spread"] > NOISY_SPREAD:
+                noisy.append(f"LAMMPS on {t} rank(s)")
+        for r in found:
             if ref:
                 r["lammps_ns"] = ref["ns_per_particle_step"]
                 r["speedup_vs_lammps_dpd"] = ref["ns_per_particle_step"] / r["ns_per_particle_step"]
             rows.append(r)
+            if r["spread"] > NOISY_SPREAD:
+                noisy.append(f"{r['case']} ({r['precision']}) on {t} thread(s)")
             console.print(
-                f"mechanopore case={case} precision={precision} threads={t} N={r['N']} "
-                f"ns_per_particle_step={r['ns_per_particle_step']:.1f}"
+                f"mechanopore case={r['case']} precision={r['precision']} threads={t} "
+                f"N={r['N']} ns_per_particle_step={r['ns_per_particle_step']:.1f}"
                 + (
                     f" lammps_dpd_ns={r['lammps_ns']:.1f} speedup={r['speedup_vs_lammps_dpd']:.2f}x"
                     if ref
                     else ""
                 )
+                + f" spread={100 * r['spread']:.0f}%"
             )
+    if noisy:
+        console.print(
+            f"noisy host: the rounds of {', '.join(noisy)} spread by more than "
+            f"{100 * NOISY_SPREAD:.0f} %; the medians are printed, compare ratios of one run"
+        )
     capsule_rows: list[dict[str, Any]] = []
     if capsule:
         for t in threads:
-            for r in time_capsule(t, steps):
+            for r in time_capsule(t, steps, rounds):
                 capsule_rows.append(r)
                 console.print(
                     f"mechanopore case={r['case']} threads={t} N={r['N']} "
@@ -366,10 +468,17 @@ def target_lines(
             }
             if 1 in by_t and 2 in by_t:
                 got = by_t[1] / by_t[2]
-                out.append(
+                line = (
                     f"target {label(case, precision)} 2 threads >= {THREADS_TARGET:g}x 1 thread: "
                     f"{got:.2f}x, {verdict(got >= THREADS_TARGET)} (on an idle machine)"
                 )
+                if got > SUPERLINEAR:
+                    # two cores cannot give that: the host took CPU time during a round
+                    line += (
+                        f"; above {SUPERLINEAR:g}x, which two cores cannot give: the host took "
+                        "CPU time from the one-thread runs, so this verdict is not to be trusted"
+                    )
+                out.append(line)
     for r in capsule_rows:
         if r["case"] == "capsule-permeable" and r["threads"] == 1:
             got = r["ns_per_particle_step"]

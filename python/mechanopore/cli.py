@@ -522,6 +522,13 @@ def bench(
         help="Comma-separated pair precisions to time each case in (mixed, double; the first is "
         "the configuration's default).",
     ),
+    rounds: int = typer.Option(
+        3,
+        "--rounds",
+        min=1,
+        help="Interleaved timings of every case and of LAMMPS per thread count; the medians "
+        "are compared and the spread is printed.",
+    ),
 ) -> None:
     """Time the engine (ns per particle-step) beside LAMMPS on the same 2D DPD fluid."""
     from mechanopore.bench import run_bench
@@ -535,7 +542,14 @@ def bench(
             2,
         )
     code = run_bench(
-        [int(t) for t in threads.split(",")], steps, lammps, sizes, out, capsule, precisions
+        [int(t) for t in threads.split(",")],
+        steps,
+        lammps,
+        sizes,
+        out,
+        capsule,
+        precisions,
+        rounds,
     )
     raise typer.Exit(code)
 

@@ -8,6 +8,30 @@ import sys
 import pytest
 
 
+def _fake_engines(monkeypatch, bench, times=None, built=None):
+    """``_warm_engine`` and ``_timed`` without an engine: each timing of a case takes the next
+    value of ``times[case]`` (1.0 when not given); ``built`` collects (case, precision)."""
+    times = times or {}
+
+    class Fake:
+        def __init__(self, case):
+            self.case, self.k = case, 0
+
+    def warm(case, threads, lx, ly, precision):
+        if built is not None:
+            built.append((case, precision))
+        row = {"case": case, "precision": precision, "threads": threads, "N": 1}
+        return Fake(f"{case}/{threads}"), row
+
+    def timed(e, steps):
+        seq = times.get(e.case, [1.0])
+        e.k += 1
+        return seq[(e.k - 1) % len(seq)]
+
+    monkeypatch.setattr(bench, "_warm_engine", warm)
+    monkeypatch.setattr(bench, "_timed", timed)
+
+
 def test_bench_says_when_lammps_is_missing(monkeypatch, tmp_path):
     """Without a LAMMPS runner the bench says so on screen instead of dropping the ratio."""
     from rich.console import Console
@@ -15,7 +39,7 @@ def test_bench_says_when_lammps_is_missing(monkeypatch, tmp_path):
     from mechanopore import bench
 
     monkeypatch.setattr(bench, "lammps_runner", lambda: None)
-    monkeypatch.setattr(bench, "time_engine", lambda *a, **k: {"N": 1, "ns_per_particle_step": 1.0})
+    _fake_engines(monkeypatch, bench)
     console = Console(file=(tmp_path / "out.txt").open("w"), width=200)
     assert bench.run_bench([1], 10, True, False, console) == 0
     console.file.close()
@@ -66,18 +90,7 @@ def test_each_precision_is_timed_and_judged_apart(monkeypatch, tmp_path):
     from mechanopore import bench
 
     calls = []
-
-    def fake(case, threads, steps, lx=300.0, ly=40.0, precision="mixed"):
-        calls.append((case, precision))
-        return {
-            "case": case,
-            "precision": precision,
-            "threads": threads,
-            "N": 1,
-            "ns_per_particle_step": 1.0,
-        }
-
-    monkeypatch.setattr(bench, "time_engine", fake)
+    _fake_engines(monkeypatch, bench, built=calls)
     console = Console(file=(tmp_path / "out.txt").open("w"), width=200)
     assert bench.run_bench([1], 10, False, False, console, precisions=("double", "mixed")) == 0
     console.file.close()
@@ -100,6 +113,88 @@ def test_each_precision_is_timed_and_judged_apart(monkeypatch, tmp_path):
         line.startswith("target dpd (double) 2 threads >= 1.8x 1 thread: 1.50x") for line in lines
     )
     assert not any(line.startswith("target dpd 2 threads") for line in lines)
+
+
+def test_rounds_interleave_with_lammps_and_the_medians_are_compared(monkeypatch, tmp_path):
+    """``--rounds 3``: LAMMPS first in each round, then every case once; the printed ns and
+    the ratio are of the medians, the spread is (max − min) / median, and a spread above 10 %
+    is said as a noisy host."""
+    from rich.console import Console
+
+    from mechanopore import bench
+
+    order = []
+    lammps_ns = iter([200.0, 260.0, 210.0])
+
+    def fake_lammps(threads, steps):
+        order.append("lammps")
+        return {"threads": threads, "ns_per_particle_step": next(lammps_ns)}
+
+    monkeypatch.setattr(bench, "time_lammps", fake_lammps)
+    monkeypatch.setattr(bench, "lammps_runner", lambda: tmp_path)
+    times = {"dpd/1": [40.0, 30.0, 31.0], "fdpd/1": [33.0], "fdpd-walls/1": [35.0, 36.0, 35.5]}
+    _fake_engines(monkeypatch, bench, times)
+    real = bench._timed
+
+    def logged(e, steps):
+        order.append(e.case)
+        return real(e, steps)
+
+    monkeypatch.setattr(bench, "_timed", logged)
+    console = Console(file=(tmp_path / "out.txt").open("w"), width=300)
+    assert bench.run_bench([1], 10, True, False, console, rounds=3) == 0
+    console.file.close()
+    text = (tmp_path / "out.txt").read_text()
+    one = ["lammps", "dpd/1", "fdpd/1", "fdpd-walls/1"]
+    assert order == one * 3
+    # dpd: median 31 of (40, 30, 31), spread 10 / 31; LAMMPS median 210
+    assert "case=dpd precision=mixed threads=1 N=1 ns_per_particle_step=31.0" in text
+    assert "lammps_dpd_ns=210.0 speedup=6.77x spread=32%" in text
+    assert "lammps style=dpd threads=1 ns_per_particle_step=210.0 rounds=3 spread=29%" in text
+    assert "noisy host: the rounds of LAMMPS on 1 rank(s), dpd (mixed) on 1 thread(s)" in text
+    # fdpd-walls spread by 1 / 35.5 only, fdpd not at all: neither is named
+    assert "fdpd-walls (mixed)" not in text and "fdpd (mixed)" not in text
+
+
+def test_a_lammps_failure_is_said_once_and_the_engine_still_timed(monkeypatch, tmp_path):
+    from rich.console import Console
+
+    from mechanopore import bench
+
+    calls = []
+
+    def failing(threads, steps):
+        calls.append(threads)
+        return {"error": "lmp: not found"}
+
+    monkeypatch.setattr(bench, "time_lammps", failing)
+    monkeypatch.setattr(bench, "lammps_runner", lambda: tmp_path)
+    _fake_engines(monkeypatch, bench)
+    console = Console(file=(tmp_path / "out.txt").open("w"), width=300)
+    assert bench.run_bench([1], 10, True, False, console, rounds=3) == 0
+    console.file.close()
+    text = (tmp_path / "out.txt").read_text()
+    assert calls == [1] and text.count("LAMMPS failed: lmp: not found") == 1
+    assert "case=fdpd-walls precision=mixed threads=1 N=1 ns_per_particle_step=1.0" in text
+    assert "speedup" not in text
+
+
+def test_a_two_thread_speedup_two_cores_cannot_give_is_flagged():
+    """A one-thread round slowed by the host made two threads look 2.79 times as fast (seen on
+    2026-12-24): such a verdict is flagged, an ordinary one is not."""
+    from mechanopore.bench import target_lines
+
+    rows = [
+        {"case": "dpd", "threads": 1, "ns_per_particle_step": 57.2},
+        {"case": "dpd", "threads": 2, "ns_per_particle_step": 20.5},
+        {"case": "fdpd-walls", "threads": 1, "ns_per_particle_step": 42.2},
+        {"case": "fdpd-walls", "threads": 2, "ns_per_particle_step": 22.9},
+    ]
+    lines = target_lines(rows, [], [])
+    dpd = next(line for line in lines if line.startswith("target dpd 2 threads"))
+    walls = next(line for line in lines if line.startswith("target fdpd-walls 2 threads"))
+    assert "2.79x, met (on an idle machine); above 2.1x" in dpd and "not to be trusted" in dpd
+    assert walls.endswith("1.84x, met (on an idle machine)")
 
 
 def test_the_bench_times_the_configuration_default_precision():
