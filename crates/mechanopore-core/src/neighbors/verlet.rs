@@ -707,7 +707,9 @@ fn near(j: &mut Vec<u32>, q: Probe, t0: usize, t1: usize, way: Near) {
     }
 }
 
-/// `near` over the whole groups of four from t0; returns where the scalar tail starts.
+/// `near` over the whole groups of four from t0; returns where the scalar tail starts. The
+/// probe comes as scalars, as in `near_avx512`: three f64 in one aggregate (a struct, an
+/// array) are passed through memory, and their reload was the stall `near` documents.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[allow(clippy::too_many_arguments)]
