@@ -32,6 +32,7 @@ import re
 import subprocess
 import time
 from pathlib import Path
+from statistics import median
 from typing import Any
 
 from mechanopore.config import IntegratorConfig, parse_config
@@ -135,15 +136,9 @@ def _timed(e: Any, steps: int) -> float:
     return (time.perf_counter() - t0) * 1e9 / (e.n * steps)
 
 
-def _median(values: list[float]) -> float:
-    v = sorted(values)
-    k = len(v) // 2
-    return v[k] if len(v) % 2 else 0.5 * (v[k - 1] + v[k])
-
-
 def _spread(values: list[float]) -> float:
     """(max − min) / median of the rounds (0 for one round)."""
-    return (max(values) - min(values)) / _median(values)
+    return (max(values) - min(values)) / median(values)
 
 
 def time_engine(
@@ -197,7 +192,7 @@ def time_cases(
             "steps": steps,
             "rounds": times,
             "spread": _spread(times),
-            "ns_per_particle_step": _median(times),
+            "ns_per_particle_step": median(times),
         }
         for (_e, row), times in zip(built, ours, strict=True)
     ]
@@ -209,7 +204,7 @@ def time_cases(
         "threads": threads,
         "rounds": ref,
         "spread": _spread(ref),
-        "ns_per_particle_step": _median(ref),
+        "ns_per_particle_step": median(ref),
     }
 
 
@@ -321,10 +316,10 @@ def time_capsule(threads: int, steps: int, rounds: int = 3) -> list[dict[str, An
             t0 = time.perf_counter()
             e.run(steps)
             times[name].append((time.perf_counter() - t0) * 1e9 / (e.n * steps))
-    base = float(sorted(times["capsule-permeable"])[rounds // 2])
+    base = median(times["capsule-permeable"])
     rows = []
     for name, e in engines.items():
-        ns = float(sorted(times[name])[rounds // 2])
+        ns = median(times[name])
         rows.append(
             {
                 "case": name,
