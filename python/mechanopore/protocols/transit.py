@@ -212,7 +212,7 @@ def _quiescent(cfg: RunConfig, threads: int) -> dict[str, Any]:
             protocol=dict(cfg.protocol.model_dump(), target_x=box),
             # the list's defaults whatever the run's (they change the bits, never the physics),
             # so that runs differing only in them share one reference (its key leaves them out)
-            run=dict(cfg.run.model_dump(), **_list_defaults()),
+            run=dict(cfg.run.model_dump(), **_defaults(LIST_FIELDS)),
         )
     )
     # physics.md §6.1: fill and soft-start the fluid first, then place the capsule in the
@@ -300,7 +300,6 @@ def flow_cache_key(cfg: RunConfig) -> str:
 #: The neighbour list's fields of ``[run]``: speed only, but the trajectory's bits depend on them.
 LIST_FIELDS = ("sort_every", "skin")
 
-
 #: The fields of ``[run]`` a developed flow depends on that its cache key once left out: the
 #: list's, and the fields' sampling interval.
 LATE_KEY_FIELDS = (*LIST_FIELDS, "fields_every")
@@ -310,11 +309,6 @@ def _defaults(keys: tuple[str, ...]) -> dict[str, Any]:
     """The defaults of the ``[run]`` fields ``keys``."""
     defaults = RunSettings()
     return {key: getattr(defaults, key) for key in keys}
-
-
-def _list_defaults() -> dict[str, Any]:
-    """The defaults of ``LIST_FIELDS``."""
-    return _defaults(LIST_FIELDS)
 
 
 def _late_key(run: RunSettings) -> dict[str, Any]:
