@@ -29,3 +29,23 @@ def test_a_disabled_bar_does_nothing(tmp_path):
         bar.finished("a", "complete")
         bar.log("nothing is printed")
     assert not bar.enabled
+
+
+def test_the_bar_weighs_runs_by_their_expected_cost(tmp_path):
+    """With weights (the expected costs), a finished run counts its weight and a running one
+    its weight times its fraction; a run without a usable weight counts as the mean of the
+    others. Counted alike, the study's longest runs, which go first, kept the bar low."""
+    (tmp_path / "b").mkdir()
+    (tmp_path / "b" / "progress.json").write_text(json.dumps({"fraction": 0.5}))
+    weights = {"a": 3.0, "b": 1.0, "c": 2.0, "d": 0.0, "e": float("nan"), "other": 9.0}
+    bar = RunsProgress(
+        True, "study", tmp_path, ["a", "b", "c", "d", "e"], {"a": "complete"}, weights
+    )
+    with bar:
+        bar.refresh(force=True)
+        task = bar.p.tasks[0]
+        # d and e count as the mean of 3, 1 and 2; "other" is not a run of this bar
+        assert task.total == 3.0 + 1.0 + 2.0 + 2.0 + 2.0
+        assert task.completed == 3.0 + 0.5
+        bar.finished("c", "complete")
+        assert bar.p.tasks[0].completed == 3.0 + 0.5 + 2.0

@@ -92,3 +92,43 @@ def test_a_cached_flow_has_no_developer(tmp_path):
     (tmp_path / "cache" / f"flow_{flow_cache_key(_cfg('W8_s1'))}.npz").touch()
     order = [r.name for r in _longest_first(runs, tmp_path, 2)]
     assert set(order[:3]) == {"W8_s1", "W8_s2", "W8_s3"}
+
+
+def test_the_study_bar_weighs_each_run_by_the_schedule_cost(tmp_path):
+    """The study's progress bar gets each run's expected cost: a W = 8 transit weighs more than
+    a W = 16 one, the run that develops a flow more than the seeds that reuse it, and a flow
+    already in the cache is not counted again."""
+    from mechanopore.protocols.transit import flow_cache_key
+    from mechanopore.studies.paper import _expected_costs
+
+    runs = study_runs()
+    costs = dict(zip([r.name for r in runs], _expected_costs(runs, tmp_path)[0], strict=True))
+    assert all(c > 0 for c in costs.values())
+    assert costs["W8_s2"] > costs["W12_s2"] > costs["W16_s2"]
+    assert costs["W8_s1"] > costs["W8_s2"]
+    (tmp_path / "cache").mkdir()
+    (tmp_path / "cache" / f"flow_{flow_cache_key(_cfg('W8_s1'))}.npz").touch()
+    again = dict(zip([r.name for r in runs], _expected_costs(runs, tmp_path)[0], strict=True))
+    assert again["W8_s1"] == pytest.approx(again["W8_s2"], rel=0.02)
+
+
+def test_the_sweep_bar_weighs_each_run_by_the_schedule_cost():
+    """A sweep's bar weighs its runs likewise: narrower is costlier, and with the flow cache a
+    point's first seed develops the flow its other seeds reuse (without it, every seed
+    develops its own)."""
+    from mechanopore.studies.sweep import _expected_costs, load_sweep
+
+    sweep = load_sweep(Path(__file__).parents[2] / "examples" / "sweep_width.toml")
+    costs = _expected_costs(sweep)
+    assert set(costs) == {r.run_id for r in sweep.runs}
+    by_point: dict[int, list[float]] = {}
+    for r in sweep.runs:
+        by_point.setdefault(r.point.index, []).append(costs[r.run_id])
+    first = [v[0] for _, v in sorted(by_point.items())]
+    assert first == sorted(first, reverse=True)  # the widths ascend
+    for v in by_point.values():
+        assert v[0] > v[1] == pytest.approx(v[-1])
+    sweep.config.flow_cache = False
+    alone = _expected_costs(sweep)
+    assert all(alone[r.run_id] >= costs[r.run_id] for r in sweep.runs)
+    assert alone[sweep.runs[1].run_id] > costs[sweep.runs[1].run_id]

@@ -232,6 +232,14 @@ def _longest_first(runs: list[StudyRun], out: Path, jobs: int) -> list[StudyRun]
     first by their expected particle-steps, a run that reuses a flow that another of them
     develops (the first in study order of those that share it, when the cache does not hold it
     yet) at least ``jobs`` places after that one."""
+    costs, waits = _expected_costs(runs, out)
+    return [runs[k] for k in longest_first(costs, waits, max(1, jobs))]
+
+
+def _expected_costs(runs: list[StudyRun], out: Path) -> tuple[list[float], list[int | None]]:
+    """Each run's expected particle-steps (:func:`.schedule.expected_cost`, its flow's
+    development counted for the first in study order of the runs that share it, when the cache
+    does not hold it yet) and the index of the run it waits for (None: none)."""
     cfgs = [parse_config(r.config) for r in runs]
     keys = [flow_cache_key(c) for c in cfgs]
     developer: dict[str, int] = {}
@@ -243,7 +251,7 @@ def _longest_first(runs: list[StudyRun], out: Path, jobs: int) -> list[StudyRun]
         expected_cost(c, develops=developer.get(key) == k)
         for k, (c, key) in enumerate(zip(cfgs, keys, strict=True))
     ]
-    return [runs[k] for k in longest_first(costs, waits, max(1, jobs))]
+    return costs, waits
 
 
 def _reconcile(store: RowStore, runs: list[StudyRun], out: Path) -> None:
@@ -371,8 +379,11 @@ def run_study(
     write_index()
     store.write_csv()
     done = {r.name: "complete" for r in runs if store.is_complete(r.name)}
+    # the bar weighs each run by its expected cost (developments counted where the cache
+    # does not hold them yet)
+    weights = dict(zip([r.name for r in runs], _expected_costs(runs, out)[0], strict=True))
     bar = RunsProgress(
-        progress and bool(tasks), "study", out / "runs", [r.name for r in runs], done
+        progress and bool(tasks), "study", out / "runs", [r.name for r in runs], done, weights
     )
     interrupt = Interrupt()
     try:

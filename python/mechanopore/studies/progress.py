@@ -1,15 +1,19 @@
 """The one progress display of a folder of runs (a sweep or the paper study).
 
 One line: runs done of the total, how many are running and how many failed, a bar of the
-work done, the elapsed time and an ETA. The bar counts each finished run as one and each
-running run by the fraction its runner last wrote to ``<run folder>/progress.json`` (the
-transit protocol writes it; a runner that does not counts 0 until it returns), so the ETA
-moves while long runs are under way.
+work done, the elapsed time and an ETA. The bar counts each finished run by its weight and
+each running run by its weight times the fraction its runner last wrote to
+``<run folder>/progress.json`` (the transit protocol writes it; a runner that does not counts
+0 until it returns), so the ETA moves while long runs are under way. The weights are the
+runs' expected costs where the caller knows them (``studies/schedule.py``: the paper study's
+runs take from one to five minutes each, so a bar of runs counted alike ran slow while the
+long ones went first and then leapt), else one each.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import time
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -24,7 +28,9 @@ class RunsProgress(ProgressBar):
     """``with RunsProgress(enabled, "sweep", out / "runs", run_ids, done) as bar:`` then
     ``bar.finished(run_id, status)``, ``bar.set_running(n)``, ``bar.log(message)`` and
     ``bar.refresh()`` (at most twice a second unless ``force``). ``done`` maps the runs that
-    were finished before this call to their status."""
+    were finished before this call to their status; ``weights`` maps run ids to their share of
+    the bar (the expected cost; a run it does not name, or a weight that is not a positive
+    number, counts as the mean of the others, or one)."""
 
     def __init__(
         self,
@@ -33,18 +39,20 @@ class RunsProgress(ProgressBar):
         runs_dir: Path,
         run_ids: Sequence[str],
         done: Mapping[str, str] | None = None,
+        weights: Mapping[str, float] | None = None,
     ) -> None:
         self.runs_dir = Path(runs_dir)
         self.run_ids = list(run_ids)
         self.status: dict[str, str] = dict(done or {})
         self.running = 0
         self._last = 0.0
+        self.weights = _weights(self.run_ids, weights or {})
         super().__init__(
             enabled,
-            float(len(self.run_ids)),
+            sum(self.weights.values()),
             f"[bold]{title}[/] " + "{task.fields[info]}",
             "{task.percentage:>5.1f} %",
-            completed=float(len(self.status)),
+            completed=sum(self.weights[r] for r in self.status if r in self.weights),
             info=self._info(),
         )
 
@@ -82,12 +90,25 @@ class RunsProgress(ProgressBar):
         self._last = now
         total = 0.0
         for run_id in self.run_ids:
+            w = self.weights[run_id]
             if run_id in self.status:
-                total += 1.0
+                total += w
                 continue
             try:
                 text = (self.runs_dir / run_id / "progress.json").read_text()
-                total += min(1.0, max(0.0, float(json.loads(text)["fraction"])))
+                total += w * min(1.0, max(0.0, float(json.loads(text)["fraction"])))
             except (OSError, ValueError, KeyError, TypeError):
                 pass
         self.update(total, info=self._info())
+
+
+def _weights(run_ids: Sequence[str], given: Mapping[str, float]) -> dict[str, float]:
+    """Each run's share of the bar: its given weight where that is a positive finite number,
+    else the mean of those (1 where there are none)."""
+    good = {
+        r: float(w)
+        for r, w in given.items()
+        if r in set(run_ids) and math.isfinite(float(w)) and float(w) > 0
+    }
+    fill = sum(good.values()) / len(good) if good else 1.0
+    return {r: good.get(r, fill) for r in run_ids}

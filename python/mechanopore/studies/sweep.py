@@ -78,6 +78,7 @@ from mechanopore.studies.executors import (
 from mechanopore.studies.progress import RunsProgress
 from mechanopore.studies.reuse import reuse_caches, reuse_runs
 from mechanopore.studies.rows import RowSpec, RowStore, StoreError, config_hash, read_rows
+from mechanopore.studies.schedule import expected_cost
 
 __all__ = [
     "DEFAULT_LOADER",
@@ -698,6 +699,19 @@ class SweepResult:
 # ------------------------------------------------------------------------------------ sweep
 
 
+def _expected_costs(sweep: Sweep) -> dict[str, float]:
+    """Each run's expected particle-steps for the progress bar (:func:`.schedule.expected_cost`;
+    with the flow cache, a point's first seed develops its flow and the others reuse it)."""
+    first = {r.point.index: r.seed for r in reversed(sweep.runs)}
+    return {
+        r.run_id: expected_cost(
+            r.point.config,
+            develops=not sweep.config.flow_cache or first[r.point.index] == r.seed,
+        )
+        for r in sweep.runs
+    }
+
+
 def run_sweep(
     sweep_path: str | os.PathLike | Sweep,
     out_dir: str | os.PathLike,
@@ -791,7 +805,12 @@ def run_sweep(
         by_id = {r.run_id: r for r in todo}
         before = {r.run_id: "complete" for r in runs if store.is_complete(r.run_id)}
         display = RunsProgress(
-            progress, f"sweep ({description})", out / "runs", [r.run_id for r in runs], before
+            progress,
+            f"sweep ({description})",
+            out / "runs",
+            [r.run_id for r in runs],
+            before,
+            _expected_costs(sweep) if sweep.config.runner == DEFAULT_RUNNER else None,
         )
 
         def on_result(task: RunTask, outcome: dict[str, Any]) -> None:
