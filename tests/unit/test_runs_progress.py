@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from mechanopore.studies.progress import RunsProgress
 
 
@@ -49,3 +51,25 @@ def test_the_bar_weighs_runs_by_their_expected_cost(tmp_path):
         assert task.completed == 3.0 + 0.5
         bar.finished("c", "complete")
         assert bar.p.tasks[0].completed == 3.0 + 0.5 + 2.0
+
+
+def test_a_run_in_its_development_counts_against_that_part_of_its_weight(tmp_path):
+    """A run of weight 10 of which 4 are its flow's development: half its development done is
+    2; a quarter of its transit done is 4 + 1.5 (the development then whole); a progress.json
+    without a stage (another runner's, or an older transit's) counts as the transit's; a
+    development part larger than the weight is cut to it."""
+    runs = ["a", "b", "c", "d"]
+    for name, info in (
+        ("a", {"stage": "develop", "fraction": 0.5}),
+        ("b", {"stage": "transit", "fraction": 0.25}),
+        ("c", {"fraction": 0.25}),
+        ("d", {"stage": "develop", "fraction": 1.0}),
+    ):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "progress.json").write_text(json.dumps(info))
+    weights = dict.fromkeys(runs, 10.0)
+    develop = {"a": 4.0, "b": 4.0, "c": 4.0, "d": 25.0}
+    bar = RunsProgress(True, "study", tmp_path, runs, None, weights, develop)
+    with bar:
+        bar.refresh(force=True)
+        assert bar.p.tasks[0].completed == pytest.approx(2.0 + 5.5 + 5.5 + 10.0)

@@ -318,9 +318,15 @@ def _late_key(run: RunSettings) -> dict[str, Any]:
     }
 
 
-def developed_flow(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[str, Any]:
-    """The developed fluid-only flow of the channel (state, fields, flux history; cached)."""
-    return _cached(cache, f"flow_{flow_cache_key(cfg)}", lambda: _develop(cfg, threads))
+def developed_flow(
+    cfg: RunConfig,
+    cache: Path,
+    threads: int = 1,
+    on_sample: Callable[[float], None] | None = None,
+) -> dict[str, Any]:
+    """The developed fluid-only flow of the channel (state, fields, flux history; cached);
+    ``on_sample`` follows the development where this call makes it (:func:`_windows`)."""
+    return _cached(cache, f"flow_{flow_cache_key(cfg)}", lambda: _develop(cfg, threads, on_sample))
 
 
 def _fluid_model(cfg: RunConfig) -> dict[str, Any]:
@@ -360,12 +366,15 @@ def _windows(
     *,
     fields: bool,
     judged: bool = False,
+    on_sample: Callable[[float], None] | None = None,
 ) -> bool:
     """Development windows of ``cfg.protocol.develop_window`` steps on ``e``, at most ``most``,
     until the mean flow velocity changes by less than ``develop_tolerance`` between two windows
     (T-23), appending each window's mean to ``flux``; ``fields``: bin the fields of each window
     (the last one's are kept); ``judged``: the first window is judged against the last of
-    ``flux`` already there (a tiled segment's). Returns whether the criterion was met."""
+    ``flux`` already there (a tiled segment's); ``on_sample``: called after each sample with
+    the windows done in all (``flux``'s earlier ones included, the running one in part).
+    Returns whether the criterion was met."""
     p = cfg.protocol
     if fields:
         nx = max(1, round(cfg.channel.length / cfg.run.field_bin))
@@ -377,10 +386,12 @@ def _windows(
         if fields:
             e.reset_fields()
         acc = 0.0
-        for _ in range(samples):
+        for k in range(samples):
             run_steps(e, p.develop_window // samples, "flow development")
             t = e.thermo()
             acc += t["px"] / (cfg.system.mass * t["n"])
+            if on_sample is not None:
+                on_sample(len(flux) + (k + 1) / samples)
         flux.append(acc / samples)
         if w + 1 >= fewest and len(flux) >= 2:
             change = abs(flux[-1] - flux[-2]) / max(abs(flux[-1]), 1e-12)
@@ -389,12 +400,15 @@ def _windows(
     return False
 
 
-def _develop(cfg: RunConfig, threads: int) -> dict[str, Any]:
+def _develop(
+    cfg: RunConfig, threads: int, on_sample: Callable[[float], None] | None = None
+) -> dict[str, Any]:
     """Fill, soft start, body force on, windows until steady (T-23). With
     ``protocol.develop_tiles`` = k > 1 the windows run first in one periodic segment of length
     L/k (:func:`segment_config`), whose state is then tiled k times along x
     (:func:`tile_state`) and confirmed in the whole channel: at least one more window, judged
-    against the segment's last, the fields binned there."""
+    against the segment's last, the fields binned there. ``on_sample``: as in
+    :func:`_windows`, the windows done in all."""
     p = cfg.protocol
     k = p.develop_tiles
     first = segment_config(cfg) if k > 1 else cfg
@@ -402,7 +416,7 @@ def _develop(cfg: RunConfig, threads: int) -> dict[str, Any]:
     _soft_start(e, first)
     e.set_body_force(cfg.flow.body_force, cfg.flow.body_force_y)
     flux: list[float] = []
-    steady = _windows(e, first, flux, p.develop_max_windows, fields=k == 1)
+    steady = _windows(e, first, flux, p.develop_max_windows, fields=k == 1, on_sample=on_sample)
     particle_steps, crossings, tiled_at, segment_windows = 0, 0, 0, 0
     if k > 1:
         particle_steps, crossings = e.n * e.step, int(e.thermo()["wall_crossings"])
@@ -411,7 +425,13 @@ def _develop(cfg: RunConfig, threads: int) -> dict[str, Any]:
         e = make_engine(_fluid_model(cfg), state, step=e.step, threads=threads)
         e.set_body_force(cfg.flow.body_force, cfg.flow.body_force_y)
         steady = _windows(
-            e, cfg, flux, max(1, p.develop_max_windows - len(flux)), fields=True, judged=True
+            e,
+            cfg,
+            flux,
+            max(1, p.develop_max_windows - len(flux)),
+            fields=True,
+            judged=True,
+            on_sample=on_sample,
         )
     f = e.fields()
     sums = np.asarray(f["sums"]).reshape(f["n_kinds"], 7, f["nx"], f["ny"])
@@ -508,7 +528,17 @@ def _references(
     threads = cfg.run.threads
     q = quiescent_reference(cfg, cache, threads)
     atomic_savez(folder.quiescent, **{k: v for k, v in q.items() if k != "computed_here"})
-    flow = developed_flow(cfg, cache, threads)
+    most = max(1, cfg.protocol.develop_max_windows)
+    written = [-math.inf]
+
+    def developing(windows: float) -> None:
+        # the fraction of the most windows the development may take (it may stop sooner)
+        now = time.monotonic()
+        if now - written[0] >= PROGRESS_EVERY_S:
+            written[0] = now
+            _write_progress(folder.root, windows / most, stage="develop")
+
+    flow = developed_flow(cfg, cache, threads, on_sample=developing)
     atomic_savez(
         folder.flow_fields,
         **{
@@ -753,9 +783,11 @@ def _stages(
 PROGRESS_EVERY_S = 1.0
 
 
-def _write_progress(out: Path, fraction: float) -> None:
+def _write_progress(out: Path, fraction: float, stage: str = "transit") -> None:
+    """``progress.json``: the ``fraction`` done of ``stage`` ("develop": of the most windows
+    the flow's development may take; "transit": of the capsule's way to the target; 1 with
+    the summary)."""
     tmp = out / ".progress.json.tmp"
-    tmp.write_text(
-        json.dumps({"fraction": float(min(max(fraction, 0.0), 1.0)), "time": time.time()})
-    )
+    data = {"stage": stage, "fraction": float(min(max(fraction, 0.0), 1.0)), "time": time.time()}
+    tmp.write_text(json.dumps(data))
     os.replace(tmp, out / "progress.json")

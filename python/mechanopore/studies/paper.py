@@ -236,10 +236,13 @@ def _longest_first(runs: list[StudyRun], out: Path, jobs: int) -> list[StudyRun]
     return [runs[k] for k in longest_first(costs, waits, max(1, jobs))]
 
 
-def _expected_costs(runs: list[StudyRun], out: Path) -> tuple[list[float], list[int | None]]:
+def _expected_costs(
+    runs: list[StudyRun], out: Path, develops: bool = True
+) -> tuple[list[float], list[int | None]]:
     """Each run's expected particle-steps (:func:`.schedule.expected_cost`, its flow's
     development counted for the first in study order of the runs that share it, when the cache
-    does not hold it yet) and the index of the run it waits for (None: none)."""
+    does not hold it yet; none with ``develops`` false) and the index of the run it waits for
+    (None: none)."""
     cfgs = [parse_config(r.config) for r in runs]
     keys = [flow_cache_key(c) for c in cfgs]
     developer: dict[str, int] = {}
@@ -248,7 +251,7 @@ def _expected_costs(runs: list[StudyRun], out: Path) -> tuple[list[float], list[
             developer[key] = k
     waits = [None if developer.get(key, k) == k else developer[key] for k, key in enumerate(keys)]
     costs = [
-        expected_cost(c, develops=developer.get(key) == k)
+        expected_cost(c, develops=develops and developer.get(key) == k)
         for k, (c, key) in enumerate(zip(cfgs, keys, strict=True))
     ]
     return costs, waits
@@ -380,10 +383,18 @@ def run_study(
     store.write_csv()
     done = {r.name: "complete" for r in runs if store.is_complete(r.name)}
     # the bar weighs each run by its expected cost (developments counted where the cache
-    # does not hold them yet)
-    weights = dict(zip([r.name for r in runs], _expected_costs(runs, out)[0], strict=True))
+    # does not hold them yet), the development apart
+    names = [r.name for r in runs]
+    weights = dict(zip(names, _expected_costs(runs, out)[0], strict=True))
+    transits = dict(zip(names, _expected_costs(runs, out, develops=False)[0], strict=True))
     bar = RunsProgress(
-        progress and bool(tasks), "study", out / "runs", [r.name for r in runs], done, weights
+        progress and bool(tasks),
+        "study",
+        out / "runs",
+        names,
+        done,
+        weights,
+        {n: weights[n] - transits[n] for n in names},
     )
     interrupt = Interrupt()
     try:

@@ -7,7 +7,9 @@ each running run by its weight times the fraction its runner last wrote to
 0 until it returns), so the ETA moves while long runs are under way. The weights are the
 runs' expected costs where the caller knows them (``studies/schedule.py``: the paper study's
 runs take from one to five minutes each, so a bar of runs counted alike ran slow while the
-long ones went first and then leapt), else one each.
+long ones went first and then leapt), else one each. A run's weight may hold a development
+part: while its ``progress.json`` says ``"stage": "develop"`` the fraction is of that part,
+and after it (``"transit"``, or no stage) of the rest.
 """
 
 from __future__ import annotations
@@ -30,7 +32,8 @@ class RunsProgress(ProgressBar):
     ``bar.refresh()`` (at most twice a second unless ``force``). ``done`` maps the runs that
     were finished before this call to their status; ``weights`` maps run ids to their share of
     the bar (the expected cost; a run it does not name, or a weight that is not a positive
-    number, counts as the mean of the others, or one)."""
+    number, counts as the mean of the others, or one), and ``develop`` to the part of it that
+    is the run's flow development (none where not named; at most the whole weight)."""
 
     def __init__(
         self,
@@ -40,6 +43,7 @@ class RunsProgress(ProgressBar):
         run_ids: Sequence[str],
         done: Mapping[str, str] | None = None,
         weights: Mapping[str, float] | None = None,
+        develop: Mapping[str, float] | None = None,
     ) -> None:
         self.runs_dir = Path(runs_dir)
         self.run_ids = list(run_ids)
@@ -47,6 +51,9 @@ class RunsProgress(ProgressBar):
         self.running = 0
         self._last = 0.0
         self.weights = _weights(self.run_ids, weights or {})
+        self.develop = {
+            r: min(max(float((develop or {}).get(r, 0.0)), 0.0), w) for r, w in self.weights.items()
+        }
         super().__init__(
             enabled,
             sum(self.weights.values()),
@@ -95,9 +102,11 @@ class RunsProgress(ProgressBar):
                 total += w
                 continue
             try:
-                text = (self.runs_dir / run_id / "progress.json").read_text()
-                total += w * min(1.0, max(0.0, float(json.loads(text)["fraction"])))
-            except (OSError, ValueError, KeyError, TypeError):
+                info = json.loads((self.runs_dir / run_id / "progress.json").read_text())
+                f = min(1.0, max(0.0, float(info["fraction"])))
+                d = self.develop[run_id]
+                total += d * f if info.get("stage") == "develop" else d + (w - d) * f
+            except (OSError, ValueError, KeyError, TypeError, AttributeError):
                 pass
         self.update(total, info=self._info())
 

@@ -699,14 +699,24 @@ class SweepResult:
 # ------------------------------------------------------------------------------------ sweep
 
 
-def _expected_costs(sweep: Sweep) -> dict[str, float]:
+def _bar_weights(sweep: Sweep) -> tuple[dict[str, float] | None, dict[str, float] | None]:
+    """The progress bar's weights and their development parts (``RunsProgress``): the
+    expected costs where the runner is the transit, else none (every run counts one)."""
+    if sweep.config.runner != DEFAULT_RUNNER:
+        return None, None
+    total, transit = _expected_costs(sweep), _expected_costs(sweep, develops=False)
+    return total, {k: total[k] - transit[k] for k in total}
+
+
+def _expected_costs(sweep: Sweep, develops: bool = True) -> dict[str, float]:
     """Each run's expected particle-steps for the progress bar (:func:`.schedule.expected_cost`;
-    with the flow cache, a point's first seed develops its flow and the others reuse it)."""
+    with the flow cache, a point's first seed develops its flow and the others reuse it; with
+    ``develops`` false, no run's development)."""
     first = {r.point.index: r.seed for r in reversed(sweep.runs)}
     return {
         r.run_id: expected_cost(
             r.point.config,
-            develops=not sweep.config.flow_cache or first[r.point.index] == r.seed,
+            develops=develops and (not sweep.config.flow_cache or first[r.point.index] == r.seed),
         )
         for r in sweep.runs
     }
@@ -810,7 +820,7 @@ def run_sweep(
             out / "runs",
             [r.run_id for r in runs],
             before,
-            _expected_costs(sweep) if sweep.config.runner == DEFAULT_RUNNER else None,
+            *_bar_weights(sweep),
         )
 
         def on_result(task: RunTask, outcome: dict[str, Any]) -> None:
