@@ -24,7 +24,8 @@ Protocol:
 Folder: ``config.toml``, ``quiescent.npz``, ``flow_fields.npz``, ``capsule.npz`` (time, step,
 beads (F, Nc, 2) unwrapped in x, centre (F, 2), n_inside (F,), l0_q, area_q, R0, A0, lx, ly,
 constriction_width, body_force, regions, wall_bottom, wall_top, dt), ``transit_checkpoint.npz``,
-``progress.json`` (fraction done, for study-wide progress) and ``summary.json``.
+``progress.json`` (the stage, "develop" or "transit", and the fraction of it done, for
+study-wide progress) and ``summary.json``.
 """
 
 from __future__ import annotations
