@@ -114,10 +114,7 @@ class RunsProgress(ProgressBar):
 def _weights(run_ids: Sequence[str], given: Mapping[str, float]) -> dict[str, float]:
     """Each run's share of the bar: its given weight where that is a positive finite number,
     else the mean of those (1 where there are none)."""
-    good = {
-        r: float(w)
-        for r, w in given.items()
-        if r in set(run_ids) and math.isfinite(float(w)) and float(w) > 0
-    }
+    ids = set(run_ids)
+    good = {r: float(w) for r, w in given.items() if r in ids and math.isfinite(w) and float(w) > 0}
     fill = sum(good.values()) / len(good) if good else 1.0
     return {r: good.get(r, fill) for r in run_ids}
