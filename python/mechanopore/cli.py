@@ -458,6 +458,13 @@ def report(
     out_dir: Path = typer.Option(
         Path("comparison"), "--out", help="Folder of a comparison of several studies."
     ),
+    jobs: int | None = typer.Option(
+        None,
+        "--jobs",
+        min=1,
+        help="Processes drawing a study's animations beside its figures (default: one per "
+        "CPU; 1: after them, in this process).",
+    ),
 ) -> None:
     """Write the HTML report of a sweep or of a study, or the side-by-side comparison of two
     or more studies (e.g. the permeable and the impermeable membrane)."""
@@ -481,18 +488,25 @@ def report(
         out.print(f"comparison: {escape(str(path))}")
         return
     folder = folders[0]
-    if (folder / "sweep.json").exists():
-        from mechanopore.report.sweep import build_sweep_report
+    try:
+        if (folder / "sweep.json").exists():
+            from mechanopore.report.sweep import build_sweep_report
 
-        path = build_sweep_report(folder, max_strain=max_strain)
-    elif (folder / "study.json").exists():
-        from mechanopore.report import build_report
+            path = build_sweep_report(folder, max_strain=max_strain)
+        elif (folder / "study.json").exists():
+            from mechanopore.report import build_report
 
-        path = build_report(folder)
-    else:
+            path = build_report(folder, jobs=jobs)
+        else:
+            raise _fail(
+                f"[bold red]error[/]: {escape(str(folder))} holds no sweep.json or study.json", 2
+            )
+    except KeyboardInterrupt:
         raise _fail(
-            f"[bold red]error[/]: {escape(str(folder))} holds no sweep.json or study.json", 2
-        )
+            "interrupted; the report page was not written (the runs are untouched): run the "
+            "same command again to build it",
+            130,
+        ) from None
     out.print(f"report: {escape(str(path))}")
 
 

@@ -255,3 +255,56 @@ def test_c_decisions_from_config():
     assert rows["integrator.lambda"]["value"] == 0.5  # default, reported as such
     assert "default" in rows["integrator.lambda"]["source"]
     assert c_decisions(None) == []
+
+
+def test_animations_drawn_in_workers_are_the_ones_drawn_here(built, tmp_path):
+    """The pool of animation workers (default: one per CPU, here two) and the report's own
+    process draw the same files, listed in the runs' order, and the pool leaves no process
+    behind."""
+    import multiprocessing
+    import shutil
+
+    root, _ = built
+    serial = tmp_path / "serial"
+    shutil.copytree(root, serial, ignore=shutil.ignore_patterns("report"))
+    build_report(serial, animation_frames=4, dpi=50, jobs=1)
+    pooled = tmp_path / "pooled"
+    shutil.copytree(root, pooled, ignore=shutil.ignore_patterns("report"))
+    build_report(pooled, animation_frames=4, dpi=50, jobs=2)
+    assert not multiprocessing.active_children()
+
+    def listed(folder):
+        page = (folder / "report" / "report.html").read_text(encoding="utf-8")
+        return [n for n in ("W8_s1", "W8_s2", "W12_s1", "W12_s2", "W16_s1", "W16_s2") if n in page]
+
+    assert listed(serial) == listed(pooled) and len(listed(serial)) == 6
+    names = sorted(p.name for p in (serial / "report" / "animations").iterdir())
+    assert names == sorted(p.name for p in (pooled / "report" / "animations").iterdir())
+    assert len(names) == 6
+    for n in names:
+        a = (serial / "report" / "animations" / n).read_bytes()
+        b = (pooled / "report" / "animations" / n).read_bytes()
+        assert a == b, n
+    summary = (pooled / "report" / "report.html").read_text(encoding="utf-8")
+    assert "in 2 processes, beside the figures" in summary
+
+
+def test_an_animation_that_fails_leaves_no_file(study, tmp_path, monkeypatch):
+    """The frames are written under a temporary name and renamed when complete: a failure (or
+    an interrupt) while writing leaves neither a half-written file nor the temporary one."""
+    import mechanopore.report.animation as animation
+
+    def broken(images, out, use_mp4, fps):
+        out.write_bytes(b"half")
+        raise OSError("disk full")
+
+    monkeypatch.setattr(animation, "_write", broken)
+    run = study.by_width(12.0)[0].run
+    with pytest.raises(OSError, match="disk full"):
+        animate_run(run, tmp_path / "W12_s1", max_frames=2, fmt="gif")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_report_jobs_must_be_a_positive_integer(built):
+    with pytest.raises(ValueError, match="jobs must be an integer >= 1, got 0"):
+        build_report(built[0], animation_frames=2, dpi=50, jobs=0)

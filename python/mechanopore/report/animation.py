@@ -14,6 +14,7 @@ the 99th percentile of |ε| over the drawn frames (clipped to 2–30 %).
 from __future__ import annotations
 
 import math
+import os
 from pathlib import Path
 
 import numpy as np
@@ -157,6 +158,19 @@ def animate_run(
         ax.draw_artist(centre)
         fig.draw_artist(label)
         images.append(np.asarray(canvas.buffer_rgba())[..., :3].copy())
+    # written under a temporary name (its suffix, which ffmpeg and Pillow go by, kept) and
+    # renamed when complete: an interrupted report leaves no half-written animation
+    part = out.with_name(f".{out.stem}.part{out.suffix}")
+    try:
+        _write(images, part, use_mp4, fps)
+        os.replace(part, out)
+    finally:
+        part.unlink(missing_ok=True)
+    return out
+
+
+def _write(images: list[np.ndarray], out: Path, use_mp4: bool, fps: int) -> None:
+    """The frames ``images`` as an H.264 MP4 (``use_mp4``) or an animated GIF at ``out``."""
     if use_mp4:
         import imageio.v2 as imageio
 
@@ -180,4 +194,3 @@ def animate_run(
         frames[0].save(
             out, save_all=True, append_images=frames[1:], duration=int(1000 / fps), loop=0
         )
-    return out

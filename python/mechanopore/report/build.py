@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import time
+from concurrent.futures import Future, ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -26,6 +28,7 @@ import pandas as pd
 from mechanopore.analysis.transit import ANCHOR, KBT, SCALAR_KEYS
 from mechanopore.analysis.units import Cell, physical_flow
 from mechanopore.io.atomic import write_json
+from mechanopore.processes import sigint_ignored, spawn_pool, stop_resource_tracker
 from mechanopore.report.animation import animate_run, ffmpeg_available
 from mechanopore.report.claims import build_claims, claims_frame
 from mechanopore.report.data import Study, load_study
@@ -204,14 +207,17 @@ def build_report(
     animation_frames: int = 160,
     fps: int = 20,
     dpi: int = 110,
+    jobs: int | None = None,
 ) -> Path:
     """Builds ``STUDY/report/`` (see the module docstring) and returns the path of report.html.
 
     ``window``: centroid travel per strain window (rc); ``min_seeds``: seeds needed before a
     verdict other than "inconclusive"; ``animation_frames``: drawn frames per animation;
-    ``dpi``: figure resolution.  Robust to failed, missing and incomplete runs: failed and
-    missing ones are listed and left out of aggregates, incomplete ones enter up to where they
-    got (``RunRecord.ok``).
+    ``dpi``: figure resolution; ``jobs``: processes that draw the animations while this one
+    makes the figures (default: one per CPU this process may use; 1 draws them here, after
+    the figures).  Robust to failed, missing and incomplete runs: failed and missing ones are
+    listed and left out of aggregates, incomplete ones enter up to where they got
+    (``RunRecord.ok``).
     """
     t0 = time.perf_counter()
     root = Path(study_dir)
@@ -220,6 +226,96 @@ def build_report(
         (out / sub).mkdir(parents=True, exist_ok=True)
     study = load_study(root, window=window)
     t_load = time.perf_counter() - t0
+    animated = list(study.complete("constriction")) if animate else []
+    with _Animations(
+        [(r.name, r.run) for r in animated],
+        out / "animations",
+        frames=animation_frames,
+        fps=fps,
+        jobs=_cpus() if jobs is None else jobs,
+    ) as animations:
+        return _build(study, root, out, animations, t0, t_load, window, min_seeds, dpi)
+
+
+def _cpus() -> int:
+    """The CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+class _Animations:
+    """The constriction runs' animations (``animate_run``), in ``jobs`` worker processes
+    started at once, so that they are drawn while the report's process makes the figures; with
+    ``jobs`` = 1 or a single run they are drawn here when asked for. ``results()`` gives, in
+    the runs' order, ``{"run", "path"}`` or ``{"run", "error"}`` (an animation that fails is
+    reported, not fatal). A context manager: leaving it stops the pool (cancelling what has not
+    started if the report failed or was interrupted) and its resource-tracker helper."""
+
+    def __init__(
+        self, runs: list[tuple[str, Any]], folder: Path, *, frames: int, fps: int, jobs: int
+    ) -> None:
+        if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+            raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
+        self.runs, self.folder, self.frames, self.fps = runs, folder, frames, fps
+        self.pool: ProcessPoolExecutor | None = None
+        # worker processes drawing the animations (0: drawn in this process)
+        self.processes = 0
+        self.futures: list[Future[Path]] = []
+        self.seconds = 0.0
+        self.t0 = time.perf_counter()
+        if jobs > 1 and len(runs) > 1:
+            self.processes = min(jobs, len(runs))
+            # the workers start (at the submits) ignoring SIGINT: a Ctrl-C is this process's,
+            # which cancels what has not started and waits for the running animations
+            with sigint_ignored():
+                self.pool = spawn_pool(self.processes)
+                self.futures = [
+                    self.pool.submit(animate_run, run, folder / name, max_frames=frames, fps=fps)
+                    for name, run in runs
+                ]
+
+    def _one(self, name: str, run: Any) -> Path:
+        return animate_run(run, self.folder / name, max_frames=self.frames, fps=self.fps)
+
+    def results(self) -> list[dict[str, str]]:
+        """Waits for (or draws) every animation; ``seconds``: from the pool's start (or from
+        this call, drawn here) to the last one's end."""
+        if self.pool is None:
+            self.t0 = time.perf_counter()
+        made = []
+        for k, (name, run) in enumerate(self.runs):
+            try:
+                p = self.futures[k].result() if self.pool is not None else self._one(name, run)
+                made.append({"run": name, "path": f"animations/{p.name}"})
+            except Exception as exc:
+                made.append({"run": name, "error": f"{type(exc).__name__}: {exc}"})
+        self.seconds = time.perf_counter() - self.t0
+        return made
+
+    def __enter__(self) -> _Animations:
+        return self
+
+    def __exit__(self, exc_type: Any, *exc: object) -> None:
+        if self.pool is None:
+            return
+        self.pool.shutdown(wait=True, cancel_futures=exc_type is not None)
+        stop_resource_tracker()
+
+
+def _build(
+    study: Study,
+    root: Path,
+    out: Path,
+    animations: _Animations,
+    t0: float,
+    t_load: float,
+    window: float,
+    min_seeds: int,
+    dpi: int,
+) -> Path:
+    """``build_report`` with its study loaded and its animations under way."""
 
     # figures and their tables
     fig_items = []
@@ -265,19 +361,9 @@ def build_report(
     ]
     _csv(pd.DataFrame(zone_rows), out / "tables" / "zone_speeds.csv")
 
-    # animations
-    t_anim = time.perf_counter()
-    anims = []
-    if animate:
-        for r in study.complete("constriction"):
-            try:
-                p = animate_run(
-                    r.run, out / "animations" / r.name, max_frames=animation_frames, fps=fps
-                )
-                anims.append({"run": r.name, "path": f"animations/{p.name}"})
-            except Exception as exc:  # an animation failure is reported, not fatal
-                anims.append({"run": r.name, "error": f"{type(exc).__name__}: {exc}"})
-    t_anim = time.perf_counter() - t_anim
+    # animations (drawn by now in the pool's workers, if there is one)
+    anims = animations.results()
+    t_anim = animations.seconds
 
     wall = (
         [x for x in quality["wall_time_s"].tolist() if x is not None and math.isfinite(x)]
@@ -322,7 +408,11 @@ def build_report(
         )
     t_build = time.perf_counter() - t0
     summary["report build time (s)"] = round(t_build, 2)
-    summary["of which loading + metrics / animations (s)"] = f"{t_load:.2f} / {t_anim:.2f}"
+    summary["of which loading + metrics / animations (s)"] = f"{t_load:.2f} / {t_anim:.2f}" + (
+        f" (in {animations.processes} processes, beside the figures)"
+        if animations.processes
+        else ""
+    )
     run_view = runs[[c for c in RUN_COLUMNS if c in runs.columns]]
     page = render_html(
         title=f"mechanopore study report — {study.name}",

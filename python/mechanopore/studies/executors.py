@@ -59,6 +59,7 @@ from pathlib import Path
 from typing import Any
 
 from mechanopore.io.layout import RunFolder
+from mechanopore.processes import sigint_ignored, spawn_pool, stop_resource_tracker
 
 __all__ = [
     "CLUSTER_KINDS",
@@ -226,19 +227,6 @@ def _interruptible() -> Iterator[None]:
             signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
-@contextlib.contextmanager
-def _sigint_ignored() -> Iterator[None]:
-    """Ignore SIGINT in the main thread for the duration (elsewhere nothing changes)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, old)
-
-
 def _summary_complete(folder: Path) -> bool:
     """Whether the run folder's ``summary.json`` says ``"status": "complete"``."""
     try:
@@ -251,7 +239,7 @@ def _take_metrics(task: RunTask, folder: Path, outcome: dict[str, Any], stage: l
     """Loader and metrics of a complete run into ``outcome`` (then ``complete``), SIGINT ignored
     meanwhile: the run is complete on disk, and a Ctrl-C that arrived here used to record it as
     interrupted, against its folder. ``stage[0]`` names the stage running."""
-    with _sigint_ignored():
+    with sigint_ignored():
         stage[0] = "loader"
         run: Any = folder
         if task.loader:
@@ -479,26 +467,12 @@ class LocalExecutor(Executor):
         return f"local: {self.jobs} worker process{'es' if self.jobs > 1 else ''}"
 
     def close(self) -> None:
-        """Also stops the helper process that ``spawn`` pools start (multiprocessing's resource
-        tracker) and waits for it, so that nothing of the run is left once it returns (where
-        the container's init reaps no orphans, an orphaned tracker stays a zombie). It is
-        started again if another pool needs it."""
-        from multiprocessing import resource_tracker
-
-        stop = getattr(resource_tracker._resource_tracker, "_stop", None)
-        if stop is not None:
-            with contextlib.suppress(Exception):
-                stop()
+        """Also stops the helper process that ``spawn`` pools start
+        (:func:`mechanopore.processes.stop_resource_tracker`)."""
+        stop_resource_tracker()
 
     def _pool(self, n_tasks: int) -> ProcessPoolExecutor:
-        import multiprocessing
-
-        return ProcessPoolExecutor(
-            max_workers=max(1, min(self.jobs, n_tasks)),
-            mp_context=multiprocessing.get_context("spawn"),
-            initializer=_init_local_worker,
-            initargs=(self.threads,),
-        )
+        return spawn_pool(min(self.jobs, n_tasks), _init_local_worker, (self.threads,))
 
     @staticmethod
     def _workers(pool: ProcessPoolExecutor) -> list[Any]:
