@@ -89,6 +89,9 @@ pub struct Engine {
     /// by the drift; `forces/wall.rs` skips the wall search there). Valid for the forces of a
     /// step only if no rebuild permuted the arrays after the drift.
     far_from_walls: Vec<u8>,
+    /// Whether the last force evaluation left the body force of the particles flagged in
+    /// `far_from_walls` to the kick (`WallCtx::add_forces`).
+    body_in_kick: bool,
     /// The bounce candidates of the next step's drift, when the last step's fused tail has
     /// done it (only between the steps of one `run`).
     pending: Option<Drifted>,
@@ -173,6 +176,7 @@ impl Engine {
             fields: None,
             work: Work::default(),
             far_from_walls: vec![0; n],
+            body_in_kick: false,
             pending: None,
             model,
         };
@@ -454,13 +458,25 @@ impl Engine {
             self.pending = Some(self.drift(domain, true)?);
             return Ok(());
         }
-        Kick::of(&self.model).apply(&self.pool, &mut self.st, &self.work);
+        self.kick().apply(&self.pool, &mut self.st, &self.work);
         if let Some(f) = self.fields.as_mut() {
             if self.step.is_multiple_of(f.every) {
                 f.accumulate(&self.st, domain.lx, domain.ly);
             }
         }
         Ok(())
+    }
+
+    /// The half-kick of the forces just computed: with the far particles' body force where the
+    /// wall pass left it out (`compute_forces`).
+    fn kick(&mut self) -> Kick {
+        let kick = Kick::of(&self.model);
+        if !self.body_in_kick {
+            return kick;
+        }
+        assert!(self.far_from_walls.len() >= self.st.len());
+        let far = SyncPtr(self.far_from_walls.as_mut_ptr());
+        kick.with_body(far, self.model.body_force)
     }
 
     /// The drift that begins step `self.step + 1` (physics.md §3's first line, the crossing
@@ -475,6 +491,8 @@ impl Engine {
             self.model.polylines.iter().map(|p| p.velocity).collect();
         let has_walls = !self.model.polylines.is_empty();
         self.far_from_walls.resize(self.st.len(), 0);
+        // the tail's kick reads a chunk's flags before its drift writes them (`run_tail`)
+        let kick = self.kick();
         let drift = Drift {
             dt,
             half_dt2_m: 0.5 * dt * dt * (1.0 / self.model.mass),
@@ -495,7 +513,6 @@ impl Engine {
         if !tail {
             return drift.run(&self.pool, &mut self.st, &mut self.crossings);
         }
-        let kick = Kick::of(&self.model);
         let pred = Predictor::of(&self.model, self.model.lambda * dt);
         drift.run_tail(
             &self.pool,
@@ -605,6 +622,8 @@ impl Engine {
         let wc = WallCtx::new(&self.walls, self.wall, &self.model, self.step);
         let far = flags_valid.then_some(self.far_from_walls.as_slice());
         virial += wc.add_forces(&self.pool, &self.st, &mut self.work, far);
+        // the far particles' body force is the kick's to add (`add_forces`)
+        self.body_in_kick = flags_valid && !self.model.polylines.is_empty();
         self.virial = virial;
     }
 

@@ -6,12 +6,15 @@
 //! twice (Γ⁴, the literal reading; decision 6). The noise of (particle, polyline) is
 //! `rng::wall_noise`. The geometry (nearest points, sides) is `walls/`. A particle in a far
 //! quiet cell (`Walls::quiet`: no wall within the cutoff of any point of the cell) gets no wall
-//! term from the search; the drift flags those (`far`), and `add_forces` gives them the body force without searching (the same bits,
-//! `far_flags_change_no_bit`).
+//! term from the search; the drift flags those (`far`), `add_forces` skips them, and the kick
+//! adds their body force (`Kick::with_body`; the same bits, `far_flags_change_no_bit`). The
+//! others are searched one by one, and their contacts (a polyline within the cutoff) are turned
+//! into forces in batches (`Contacts`): first the noise of the batch, then the forces, so that
+//! the chains of different particles overlap.
 
 use super::PairForce;
 use crate::model::{LateralWeight, Model};
-use crate::neighbors::work::Work;
+use crate::neighbors::work::{ForcePtrs, Work};
 use crate::parallel::{chunk, chunks, Pool};
 use crate::rng::{self, Noise};
 use crate::state::State;
@@ -118,6 +121,64 @@ pub fn wall_force(
     }
 }
 
+/// The length of the run of non-zero flags (0 or 1 each) that starts `f`: eight flags a
+/// word (a far run of the paper channel is a column's middle, about a hundred particles),
+/// the zero flags found by their bits (the byte-by-byte loop was a tenth of the wall pass).
+#[inline(always)]
+fn flagged_run(f: &[u8]) -> usize {
+    let mut n = 0;
+    while n + 8 <= f.len() {
+        let w = u64::from_le_bytes(f[n..n + 8].try_into().expect("eight flags"));
+        // bit 8 q + 0 set where flag q is 0 (flags are 0 or 1)
+        let zeros = !w & 0x0101_0101_0101_0101;
+        if zeros != 0 {
+            return n + (zeros.trailing_zeros() / 8) as usize;
+        }
+        n += 8;
+    }
+    n + f[n..].iter().take_while(|&&g| g != 0).count()
+}
+
+/// Contacts a batch of the wall pass holds (a particle has at most one per polyline).
+const CONTACTS: usize = 64;
+
+/// The wall contacts found by the search and not yet turned into forces: particle, identifier
+/// and polyline, the vector from the wall point, its length, the velocity relative to the wall
+/// and the spin, then the noise.
+struct Contacts {
+    n: usize,
+    k: [u32; CONTACTS],
+    id: [u32; CONTACTS],
+    polyline: [u32; CONTACTS],
+    dx: [f64; CONTACTS],
+    dy: [f64; CONTACTS],
+    h: [f64; CONTACTS],
+    vx: [f64; CONTACTS],
+    vy: [f64; CONTACTS],
+    spin: [f64; CONTACTS],
+    xi1: [f64; CONTACTS],
+    xi2: [f64; CONTACTS],
+}
+
+impl Contacts {
+    fn new() -> Contacts {
+        Contacts {
+            n: 0,
+            k: [0; CONTACTS],
+            id: [0; CONTACTS],
+            polyline: [0; CONTACTS],
+            dx: [0.0; CONTACTS],
+            dy: [0.0; CONTACTS],
+            h: [0.0; CONTACTS],
+            vx: [0.0; CONTACTS],
+            vy: [0.0; CONTACTS],
+            spin: [0.0; CONTACTS],
+            xi1: [0.0; CONTACTS],
+            xi2: [0.0; CONTACTS],
+        }
+    }
+}
+
 /// The wall and body forces on one working particle.
 pub(crate) struct WallCtx<'a> {
     walls: &'a Walls,
@@ -149,7 +210,9 @@ impl<'a> WallCtx<'a> {
     /// chunks (after the pair loops); returns Σ r·F^C, summed in chunk order. `far`, where
     /// given, flags (1) the particles in a far quiet cell (`Walls::is_far` of their position,
     /// as the drift records it): their term is the body force alone, what the search would give
-    /// them, without the search.
+    /// them, and it is left to the kick, which adds it as `Slot::add` would
+    /// (`Kick::with_body`): a pass over nine in ten slots less. Without `far` (or without
+    /// walls) every particle's term is added here.
     pub(crate) fn add_forces(
         &self,
         pool: &Pool,
@@ -163,68 +226,106 @@ impl<'a> WallCtx<'a> {
         let far = far.filter(|f| f.len() == n && self.has_walls);
         let wall_virial: Vec<f64> = pool.map(chunks(n), |c| {
             let mut v = 0.0;
+            let mut batch = Contacts::new();
             let range = chunk(c, n);
+            if !self.has_walls {
+                // SAFETY: chunks are disjoint ranges of k; the pair phases are finished.
+                let f = unsafe { out.f.slice(range) };
+                let (bx, by) = (self.bf[0], self.bf[1]);
+                f.iter_mut().for_each(|s| s.add([bx, by, 0.0]));
+                return v;
+            }
             let mut k = range.start;
             while k < range.end {
-                // a run of flagged particles (cell order keeps them together): the body force
-                // alone, added as one loop over slices, which the compiler vectorises (the same
-                // additions, bit for bit; + 0.0 to the torque as the search's sum gives it)
-                let run = far.map_or(0, |f| {
-                    f[k..range.end].iter().take_while(|&&g| g != 0).count()
-                });
+                // a run of flagged particles (cell order keeps them together): their term is
+                // the body force alone, which the kick adds (`Kick::with_body`)
+                let run = far.map_or(0, |f| flagged_run(&f[k..range.end]));
                 if run > 0 {
-                    // SAFETY: chunks are disjoint ranges of k; pair phases are finished; the run
-                    // lies within this chunk.
-                    let f = unsafe { out.f.slice(k..k + run) };
-                    let (bx, by) = (self.bf[0], self.bf[1]);
-                    f.iter_mut().for_each(|s| s.add([bx, by, 0.0]));
                     k += run;
                     continue;
                 }
-                let (fx, fy, tq) = self.force(st, work, k, &mut v);
-                // SAFETY: as above.
-                unsafe { (*out.f.at(k)).add([fx, fy, tq]) };
+                self.search(st, work, k, &mut batch, &out, &mut v);
                 k += 1;
             }
+            self.finish(&mut batch, &out, &mut v);
             v
         });
         wall_virial.iter().sum::<f64>()
     }
 
-    /// (fx, fy, torque) on particle k (position and id from `st`, predicted velocity from `work`): the body force plus one imaginary-particle force
-    /// per polyline within the wall cutoff; adds r·F^C of each to `virial`, in polyline order.
+    /// The wall search of particle k (position and id from `st`, predicted velocity from
+    /// `work`): each polyline's nearest point within the wall cutoff becomes a contact of the
+    /// batch, whose forces `finish` adds later; a particle without one gets the body force now
+    /// (what its sum would be: + 0.0 to the torque). Finishes the batch first when the
+    /// particle's contacts might not fit.
     #[inline(always)]
-    fn force(&self, st: &State, work: &Work, k: usize, virial: &mut f64) -> (f64, f64, f64) {
-        let (mut fx, mut fy, mut tq) = (self.bf[0], self.bf[1], 0.0);
-        if self.has_walls {
-            let (px, py) = (st.x[k], st.y[k]);
-            let (wall, step) = (&self.wall, self.step);
-            self.walls.for_each_nearest(px, py, |near| {
-                let h = near.signed;
-                if h > 0.0 && h < wall.r_cut {
-                    let (xi1, xi2) =
-                        rng::wall_noise(self.seed, self.noise, step, st.id[k], near.polyline);
-                    // relative to the wall (x − 0 = x bitwise, so walls at rest keep their bits)
-                    let u = self.velocity[near.polyline as usize];
-                    let f = wall_force(
-                        wall,
-                        px - near.wx,
-                        py - near.wy,
-                        h,
-                        work.vx(k) - u[0],
-                        work.vy(k) - u[1],
-                        work.spin(k),
-                        xi1,
-                        xi2,
-                    );
-                    fx += f.fx;
-                    fy += f.fy;
-                    tq += f.torque;
-                    *virial += f.virial;
-                }
-            });
+    fn search(
+        &self,
+        st: &State,
+        work: &Work,
+        k: usize,
+        b: &mut Contacts,
+        out: &ForcePtrs,
+        virial: &mut f64,
+    ) {
+        if b.n + self.walls.n_polylines > CONTACTS {
+            self.finish(b, out, virial);
         }
-        (fx, fy, tq)
+        let (px, py) = (st.x[k], st.y[k]);
+        let first = b.n;
+        self.walls.for_each_nearest(px, py, |near| {
+            let h = near.signed;
+            if h > 0.0 && h < self.wall.r_cut {
+                let (c, u) = (b.n, self.velocity[near.polyline as usize]);
+                // relative to the wall (x − 0 = x bitwise, so walls at rest keep their bits)
+                b.k[c] = k as u32;
+                b.id[c] = st.id[k];
+                b.polyline[c] = near.polyline;
+                b.dx[c] = px - near.wx;
+                b.dy[c] = py - near.wy;
+                b.h[c] = h;
+                b.vx[c] = work.vx(k) - u[0];
+                b.vy[c] = work.vy(k) - u[1];
+                b.spin[c] = work.spin(k);
+                b.n = c + 1;
+            }
+        });
+        if b.n == first {
+            // SAFETY: k lies in this task's chunk (`add_forces`); the pair phases are finished.
+            unsafe { (*out.f.at(k)).add([self.bf[0], self.bf[1], 0.0]) };
+        }
+    }
+
+    /// The noise and forces of the batch's contacts, added to their particles' slots: per
+    /// particle the body force plus its contacts in polyline order, r·F^C to `virial` in the
+    /// same order; empties the batch. The noise of all contacts comes first, in one loop, so
+    /// that the Philox chains of different contacts overlap (in the search loop each waited
+    /// on the geometry before it).
+    fn finish(&self, b: &mut Contacts, out: &ForcePtrs, virial: &mut f64) {
+        let n = b.n;
+        for c in 0..n {
+            (b.xi1[c], b.xi2[c]) =
+                rng::wall_noise(self.seed, self.noise, self.step, b.id[c], b.polyline[c]);
+        }
+        let mut c = 0;
+        while c < n {
+            let k = b.k[c];
+            let (mut fx, mut fy, mut tq) = (self.bf[0], self.bf[1], 0.0);
+            while c < n && b.k[c] == k {
+                let f = wall_force(
+                    &self.wall, b.dx[c], b.dy[c], b.h[c], b.vx[c], b.vy[c], b.spin[c], b.xi1[c],
+                    b.xi2[c],
+                );
+                fx += f.fx;
+                fy += f.fy;
+                tq += f.torque;
+                *virial += f.virial;
+                c += 1;
+            }
+            // SAFETY: k lies in this task's chunk (`add_forces`); the pair phases are finished.
+            unsafe { (*out.f.at(k as usize)).add([fx, fy, tq]) };
+        }
+        b.n = 0;
     }
 }
 
@@ -236,8 +337,8 @@ mod tests {
     /// anywhere in the box), a particle flagged far (its quiet cell is far, as the drift
     /// records it) is farther than the wall cutoff from every polyline and gets exactly the body
     /// force from the full search; every fluid particle farther than the cutoff plus a quiet
-    /// cell's diagonal is flagged; the forces and the virial with the flags are bitwise those
-    /// without.
+    /// cell's diagonal is flagged; the forces and the virial with the flags, the flagged ones'
+    /// body force added as the kick adds it, are bitwise those without.
     #[test]
     fn far_flags_change_no_bit() {
         let polylines = crate::testing::paper_constriction();
@@ -286,8 +387,13 @@ mod tests {
         let v1 = wc.add_forces(&pool, &st, &mut with, Some(&far));
         assert_eq!(v0.to_bits(), v1.to_bits());
         for k in 0..n {
-            let (a, b) = (work.f[k].0, with.f[k].0);
-            assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits));
+            let (a, mut b) = (work.f[k].0, with.f[k]);
+            if far[k] != 0 {
+                // left to the kick, which adds the body force as `Slot::add` does
+                assert_eq!(b.0, [0.0; 4]);
+                b.add([0.06, -0.01, 0.0]);
+            }
+            assert_eq!(a.map(f64::to_bits), b.0.map(f64::to_bits));
             if far[k] != 0 {
                 assert_eq!(a, [0.06, -0.01, 0.0, 0.0]);
                 let d = walls.signed_distances(300.0, st.x[k], st.y[k]);
@@ -297,6 +403,21 @@ mod tests {
     }
 
     /// A wall particle at rest: pushes away, damps tangential motion, single vs double weight.
+    /// `flagged_run` is the length of the leading run of ones, at every length and start.
+    #[test]
+    fn flagged_runs_are_counted_as_one_at_a_time() {
+        let mut rnd = crate::testing::uniform(5);
+        for len in 0..40 {
+            for _ in 0..50 {
+                let f: Vec<u8> = (0..len).map(|_| (rnd() < 0.8) as u8).collect();
+                let want = f.iter().take_while(|&&g| g != 0).count();
+                assert_eq!(flagged_run(&f), want, "{f:?}");
+            }
+            let ones = vec![1u8; len];
+            assert_eq!(flagged_run(&ones), len);
+        }
+    }
+
     #[test]
     fn wall_kernel() {
         let single = WallParams::new(50.0, 45.0, 45.0, 1.0, 1.0, false, 0.1, 0.005);

@@ -7,7 +7,7 @@ use std::ops::Range;
 use super::StatePtrs;
 use crate::model::Model;
 use crate::neighbors::work::{Slot, Work};
-use crate::parallel::{pass_chunk, pass_chunks, Pool};
+use crate::parallel::{pass_chunk, pass_chunks, Pool, SyncPtr};
 use crate::state::State;
 
 /// The constants of the half-kick.
@@ -16,6 +16,9 @@ pub(crate) struct Kick {
     inv_m: f64,
     inv_i: f64,
     spin_on: bool,
+    /// Where the wall pass left the body force of the particles far from every wall to the kick
+    /// ([`Kick::with_body`]): their flags (1: far) and the body force.
+    body: Option<(SyncPtr<u8>, [f64; 2])>,
 }
 
 impl Kick {
@@ -25,6 +28,18 @@ impl Kick {
             inv_m: 1.0 / model.mass,
             inv_i: 1.0 / model.inertia,
             spin_on: model.spin,
+            body: None,
+        }
+    }
+
+    /// The kick that first adds the body force `bf` to the new force of every particle flagged
+    /// 1 in `far` (as `Slot::add` would: the same additions, + 0.0 to the torque), for a force
+    /// evaluation whose wall pass left those particles' slots alone. `far` stays valid (and
+    /// is not written) for the indices a chunk kicks while it kicks them.
+    pub(crate) fn with_body(self, far: SyncPtr<u8>, bf: [f64; 2]) -> Kick {
+        Kick {
+            body: Some((far, bf)),
+            ..self
         }
     }
 
@@ -47,12 +62,6 @@ impl Kick {
     /// touches meanwhile.
     #[inline]
     pub(crate) unsafe fn range(&self, p: &StatePtrs, new: &[Slot], r: Range<usize>) {
-        let Kick {
-            half_dt,
-            inv_m,
-            inv_i,
-            spin_on,
-        } = *self;
         let (vx, vy, spin, fx, fy, tq) = (
             p.vx.slice(r.clone()),
             p.vy.slice(r.clone()),
@@ -62,8 +71,59 @@ impl Kick {
             p.torque.slice(r.clone()),
         );
         let new = &new[..vx.len()];
-        for k in 0..vx.len() {
-            let [nfx, nfy, ntq, _] = new[k].0;
+        let arrays = (vx, vy, spin, fx, fy, tq);
+        match self.body {
+            Some((far, bf)) => {
+                // SAFETY: as the arrays above (the caller's contract, `with_body`).
+                let far = far.slice(r);
+                self.each(arrays, |k| {
+                    let [a, b, c, _] = new[k].0;
+                    if far[k] != 0 {
+                        (a + bf[0], b + bf[1], c + 0.0)
+                    } else {
+                        (a, b, c)
+                    }
+                });
+            }
+            None => self.each(arrays, |k| {
+                let [a, b, c, _] = new[k].0;
+                (a, b, c)
+            }),
+        }
+    }
+
+    /// The half-kick of every particle k of the slices with its new force and torque `new(k)`.
+    #[inline(always)]
+    #[allow(clippy::type_complexity)]
+    fn each(
+        &self,
+        (vx, vy, spin, fx, fy, tq): (
+            &mut [f64],
+            &mut [f64],
+            &mut [f64],
+            &mut [f64],
+            &mut [f64],
+            &mut [f64],
+        ),
+        new: impl Fn(usize) -> (f64, f64, f64),
+    ) {
+        let Kick {
+            half_dt,
+            inv_m,
+            inv_i,
+            spin_on,
+            ..
+        } = *self;
+        let n = vx.len();
+        let (vy, spin, fx, fy, tq) = (
+            &mut vy[..n],
+            &mut spin[..n],
+            &mut fx[..n],
+            &mut fy[..n],
+            &mut tq[..n],
+        );
+        for k in 0..n {
+            let (nfx, nfy, ntq) = new(k);
             vx[k] += half_dt * (fx[k] + nfx) * inv_m;
             vy[k] += half_dt * (fy[k] + nfy) * inv_m;
             fx[k] = nfx;
