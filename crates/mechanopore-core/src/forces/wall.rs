@@ -139,43 +139,45 @@ fn flagged_run(f: &[u8]) -> usize {
     n + f[n..].iter().take_while(|&&g| g != 0).count()
 }
 
-/// Contacts a batch of the wall pass holds (a particle has at most one per polyline).
+/// Contacts a batch of the wall pass holds at least (a particle has at most one per
+/// polyline, so a batch holds the polylines' count where that is more).
 const CONTACTS: usize = 64;
 
-/// The wall contacts found by the search and not yet turned into forces: particle, identifier
-/// and polyline, the vector from the wall point, its length, the velocity relative to the wall
-/// and the spin, then the noise.
+/// A wall contact found by the search and not yet turned into a force: the particle, its
+/// identifier and the polyline, the vector from the wall point and its length, the velocity
+/// relative to the wall and the spin.
+#[derive(Clone, Copy, Default)]
+struct Contact {
+    k: u32,
+    id: u32,
+    polyline: u32,
+    dx: f64,
+    dy: f64,
+    h: f64,
+    vx: f64,
+    vy: f64,
+    spin: f64,
+}
+
+/// A batch of contacts (the first `n` held), and their noise.
 struct Contacts {
     n: usize,
-    k: [u32; CONTACTS],
-    id: [u32; CONTACTS],
-    polyline: [u32; CONTACTS],
-    dx: [f64; CONTACTS],
-    dy: [f64; CONTACTS],
-    h: [f64; CONTACTS],
-    vx: [f64; CONTACTS],
-    vy: [f64; CONTACTS],
-    spin: [f64; CONTACTS],
-    xi1: [f64; CONTACTS],
-    xi2: [f64; CONTACTS],
+    c: Vec<Contact>,
+    xi: Vec<(f64, f64)>,
 }
 
 impl Contacts {
-    fn new() -> Contacts {
+    /// An empty batch of room for `room` contacts.
+    fn new(room: usize) -> Contacts {
         Contacts {
             n: 0,
-            k: [0; CONTACTS],
-            id: [0; CONTACTS],
-            polyline: [0; CONTACTS],
-            dx: [0.0; CONTACTS],
-            dy: [0.0; CONTACTS],
-            h: [0.0; CONTACTS],
-            vx: [0.0; CONTACTS],
-            vy: [0.0; CONTACTS],
-            spin: [0.0; CONTACTS],
-            xi1: [0.0; CONTACTS],
-            xi2: [0.0; CONTACTS],
+            c: vec![Contact::default(); room],
+            xi: vec![(0.0, 0.0); room],
         }
+    }
+
+    fn room(&self) -> usize {
+        self.c.len()
     }
 }
 
@@ -226,7 +228,7 @@ impl<'a> WallCtx<'a> {
         let far = far.filter(|f| f.len() == n && self.has_walls);
         let wall_virial: Vec<f64> = pool.map(chunks(n), |c| {
             let mut v = 0.0;
-            let mut batch = Contacts::new();
+            let mut batch = Contacts::new(CONTACTS.max(self.walls.n_polylines));
             let range = chunk(c, n);
             if !self.has_walls {
                 // SAFETY: chunks are disjoint ranges of k; the pair phases are finished.
@@ -268,7 +270,7 @@ impl<'a> WallCtx<'a> {
         out: &ForcePtrs,
         virial: &mut f64,
     ) {
-        if b.n + self.walls.n_polylines > CONTACTS {
+        if b.n + self.walls.n_polylines > b.room() {
             self.finish(b, out, virial);
         }
         let (px, py) = (st.x[k], st.y[k]);
@@ -276,18 +278,20 @@ impl<'a> WallCtx<'a> {
         self.walls.for_each_nearest(px, py, |near| {
             let h = near.signed;
             if h > 0.0 && h < self.wall.r_cut {
-                let (c, u) = (b.n, self.velocity[near.polyline as usize]);
+                let u = self.velocity[near.polyline as usize];
                 // relative to the wall (x − 0 = x bitwise, so walls at rest keep their bits)
-                b.k[c] = k as u32;
-                b.id[c] = st.id[k];
-                b.polyline[c] = near.polyline;
-                b.dx[c] = px - near.wx;
-                b.dy[c] = py - near.wy;
-                b.h[c] = h;
-                b.vx[c] = work.vx(k) - u[0];
-                b.vy[c] = work.vy(k) - u[1];
-                b.spin[c] = work.spin(k);
-                b.n = c + 1;
+                b.c[b.n] = Contact {
+                    k: k as u32,
+                    id: st.id[k],
+                    polyline: near.polyline,
+                    dx: px - near.wx,
+                    dy: py - near.wy,
+                    h,
+                    vx: work.vx(k) - u[0],
+                    vy: work.vy(k) - u[1],
+                    spin: work.spin(k),
+                };
+                b.n += 1;
             }
         });
         if b.n == first {
@@ -303,24 +307,22 @@ impl<'a> WallCtx<'a> {
     /// on the geometry before it).
     fn finish(&self, b: &mut Contacts, out: &ForcePtrs, virial: &mut f64) {
         let n = b.n;
-        for c in 0..n {
-            (b.xi1[c], b.xi2[c]) =
-                rng::wall_noise(self.seed, self.noise, self.step, b.id[c], b.polyline[c]);
+        let (cs, xi) = (&b.c[..n], &mut b.xi[..n]);
+        for (c, xi) in cs.iter().zip(xi.iter_mut()) {
+            *xi = rng::wall_noise(self.seed, self.noise, self.step, c.id, c.polyline);
         }
-        let mut c = 0;
-        while c < n {
-            let k = b.k[c];
+        let mut q = 0;
+        while q < n {
+            let k = cs[q].k;
             let (mut fx, mut fy, mut tq) = (self.bf[0], self.bf[1], 0.0);
-            while c < n && b.k[c] == k {
-                let f = wall_force(
-                    &self.wall, b.dx[c], b.dy[c], b.h[c], b.vx[c], b.vy[c], b.spin[c], b.xi1[c],
-                    b.xi2[c],
-                );
+            while q < n && cs[q].k == k {
+                let (c, (xi1, xi2)) = (&cs[q], xi[q]);
+                let f = wall_force(&self.wall, c.dx, c.dy, c.h, c.vx, c.vy, c.spin, xi1, xi2);
                 fx += f.fx;
                 fy += f.fy;
                 tq += f.torque;
                 *virial += f.virial;
-                c += 1;
+                q += 1;
             }
             // SAFETY: k lies in this task's chunk (`add_forces`); the pair phases are finished.
             unsafe { (*out.f.at(k as usize)).add([fx, fy, tq]) };
@@ -403,6 +405,97 @@ mod tests {
     }
 
     /// A wall particle at rest: pushes away, damps tangential motion, single vs double weight.
+    /// The batched wall pass is, bit for bit, the body force plus each polyline's contact in
+    /// polyline order, particle by particle, with the virial summed in that order: here with
+    /// 80 pillars (more polylines than a batch's 64 contacts), particles touching up to a dozen
+    /// of them.
+    #[test]
+    fn the_batches_add_what_each_particle_s_search_gives() {
+        use crate::model::{FluidSide, PolylineModel};
+        // 0.4 × 0.4 squares, counter-clockwise (inside on the left: the fluid on the right)
+        let mut polylines = Vec::new();
+        for a in 0..8 {
+            for b in 0..10 {
+                let (x0, y0) = (20.0 + 0.8 * a as f64, 10.0 + 0.8 * b as f64);
+                polylines.push(PolylineModel {
+                    points: vec![
+                        [x0, y0],
+                        [x0 + 0.4, y0],
+                        [x0 + 0.4, y0 + 0.4],
+                        [x0, y0 + 0.4],
+                    ],
+                    fluid_side: FluidSide::Right,
+                    closed: true,
+                    velocity: [0.0, 0.0],
+                });
+            }
+        }
+        let model = Model {
+            seed: 3,
+            body_force: [0.06, 0.0],
+            ..Model::paper_fluid(60.0, 30.0, true, polylines)
+        };
+        let grid = crate::neighbors::cells::Grid::new(&model);
+        let walls = Walls::of_model(&model, grid.ncx, grid.ncy);
+        assert_eq!(walls.n_polylines, 80);
+        let mut rnd = crate::testing::uniform(17);
+        let n = 6000;
+        let (mut st, mut work) = (State::default(), Work::default());
+        work.resize(n);
+        for k in 0..n {
+            st.x.push(17.0 + rnd() * 14.0);
+            st.y.push(7.0 + rnd() * 16.0);
+            st.id.push(k as u32);
+            for q in 0..3 {
+                work.v[3 * k + q] = rnd() - 0.5;
+            }
+        }
+        let wc = WallCtx::new(&walls, WallParams::of(&model), &model, 11);
+        let mut want = vec![[0.0f64; 4]; n];
+        // the virial summed chunk by chunk, then the chunks' sums, as `add_forces` does
+        let mut chunk_virials = vec![0.0; chunks(n)];
+        let mut most = 0;
+        for (k, w) in want.iter_mut().enumerate() {
+            let virial = &mut chunk_virials[k / crate::parallel::CHUNK];
+            let (px, py) = (st.x[k], st.y[k]);
+            let (mut fx, mut fy, mut tq, mut m) = (0.06, 0.0, 0.0, 0);
+            walls.for_each_nearest(px, py, |near| {
+                let h = near.signed;
+                if h > 0.0 && h < wc.wall.r_cut {
+                    let (xi1, xi2) = rng::wall_noise(3, model.noise, 11, st.id[k], near.polyline);
+                    let f = wall_force(
+                        &wc.wall,
+                        px - near.wx,
+                        py - near.wy,
+                        h,
+                        work.vx(k),
+                        work.vy(k),
+                        work.spin(k),
+                        xi1,
+                        xi2,
+                    );
+                    (fx, fy, tq) = (fx + f.fx, fy + f.fy, tq + f.torque);
+                    *virial += f.virial;
+                    m += 1;
+                }
+            });
+            most = most.max(m);
+            *w = [fx, fy, tq, 0.0];
+        }
+        assert!(most >= 8, "at most {most} contacts a particle");
+        let pool = Pool::new(1).unwrap();
+        let v = wc.add_forces(&pool, &st, &mut work, None);
+        assert!(chunk_virials.len() > 1);
+        assert_eq!(v.to_bits(), chunk_virials.iter().sum::<f64>().to_bits());
+        for k in 0..n {
+            assert_eq!(
+                work.f[k].0.map(f64::to_bits),
+                want[k].map(f64::to_bits),
+                "{k}"
+            );
+        }
+    }
+
     /// `flagged_run` is the length of the leading run of ones, at every length and start.
     #[test]
     fn flagged_runs_are_counted_as_one_at_a_time() {
