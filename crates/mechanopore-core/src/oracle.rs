@@ -6,7 +6,7 @@
 //! SIMD, no strips, no long-pair split.
 
 use crate::domain::Domain;
-use crate::forces::{fdpd_pair, wall_force, PairParams, WallParams};
+use crate::forces::{fdpd_pair, wall_force, PairParams, WallContact, WallParams};
 use crate::ids::IdIndex;
 use crate::membranes::{self, beads::Beads};
 use crate::model::Model;
@@ -74,17 +74,15 @@ pub(crate) fn forces(s: &System) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
             if h > 0.0 && h < s.wall.r_cut {
                 let (xi1, xi2) = rng::wall_noise(m.seed, m.noise, s.step, st.id[i], near.polyline);
                 let u = m.polylines[near.polyline as usize].velocity;
-                let f = wall_force(
-                    s.wall,
-                    st.x[i] - near.wx,
-                    st.y[i] - near.wy,
+                let at = WallContact {
+                    dx: st.x[i] - near.wx,
+                    dy: st.y[i] - near.wy,
                     h,
-                    st.vx[i] - u[0],
-                    st.vy[i] - u[1],
-                    spin(i),
-                    xi1,
-                    xi2,
-                );
+                    vx: st.vx[i] - u[0],
+                    vy: st.vy[i] - u[1],
+                    spin: spin(i),
+                };
+                let f = wall_force(s.wall, &at, xi1, xi2);
                 fx[i] += f.fx;
                 fy[i] += f.fy;
                 tq[i] += f.torque;

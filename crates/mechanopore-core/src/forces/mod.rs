@@ -10,7 +10,7 @@ pub mod fdpd;
 pub mod wall;
 
 pub use fdpd::{fdpd_pair, PairParams};
-pub use wall::{wall_force, WallParams};
+pub use wall::{wall_force, WallContact, WallParams};
 
 /// Result of a pair kernel: force on i (−force on j), torque on both, r_ij·F^C for the virial.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]

@@ -77,26 +77,35 @@ impl WallParams {
     }
 }
 
-/// Force and torque on a particle from the imaginary wall particle at its nearest wall point.
-/// (dx, dy) = r_i − r_w with length h, 0 < h < rc; the wall point is at rest with no spin.
+/// A particle as the wall force sees it: (dx, dy) = r_i − r_w, from its nearest wall point, of
+/// length h (0 < h < rc), its velocity relative to the wall, and its spin.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct WallContact {
+    pub dx: f64,
+    pub dy: f64,
+    pub h: f64,
+    pub vx: f64,
+    pub vy: f64,
+    pub spin: f64,
+}
+
+/// Force and torque on a particle (`c`) from the imaginary wall particle at its nearest wall
+/// point; the wall point moves with the wall and has no spin.
 ///
 /// ```text
 /// F^C  = a Γ e,   F∥ = −γ∥ Γ² (e·u) e,   F⊥ = −γ⊥_fw (u − (e·u) e),  γ⊥_fw = α Γ² γ⊥ (single)
 /// F^S  = (1/√Δt) [σ∥ Γ ξ1 e + √(2 kBT γ⊥_fw) ξ2 e⊥],   τ = −½ r_iw × F,  u = v_i + (ω_i/2)(r_y, −r_x)
 /// ```
 #[inline(always)]
-#[allow(clippy::too_many_arguments)]
-pub fn wall_force(
-    p: &WallParams,
-    dx: f64,
-    dy: f64,
-    h: f64,
-    vx: f64,
-    vy: f64,
-    spin: f64,
-    xi1: f64,
-    xi2: f64,
-) -> PairForce {
+pub fn wall_force(p: &WallParams, c: &WallContact, xi1: f64, xi2: f64) -> PairForce {
+    let WallContact {
+        dx,
+        dy,
+        h,
+        vx,
+        vy,
+        spin,
+    } = *c;
     let inv_h = 1.0 / h;
     let (ex, ey) = (dx * inv_h, dy * inv_h);
     let g = 1.0 - h * p.inv_r_cut;
@@ -144,19 +153,13 @@ fn flagged_run(f: &[u8]) -> usize {
 const CONTACTS: usize = 64;
 
 /// A wall contact found by the search and not yet turned into a force: the particle, its
-/// identifier and the polyline, the vector from the wall point and its length, the velocity
-/// relative to the wall and the spin.
+/// identifier, the polyline, and the particle as the wall force sees it.
 #[derive(Clone, Copy, Default)]
 struct Contact {
     k: u32,
     id: u32,
     polyline: u32,
-    dx: f64,
-    dy: f64,
-    h: f64,
-    vx: f64,
-    vy: f64,
-    spin: f64,
+    at: WallContact,
 }
 
 /// A batch of contacts (the first `n` held), and their noise.
@@ -284,12 +287,14 @@ impl<'a> WallCtx<'a> {
                     k: k as u32,
                     id: st.id[k],
                     polyline: near.polyline,
-                    dx: px - near.wx,
-                    dy: py - near.wy,
-                    h,
-                    vx: work.vx(k) - u[0],
-                    vy: work.vy(k) - u[1],
-                    spin: work.spin(k),
+                    at: WallContact {
+                        dx: px - near.wx,
+                        dy: py - near.wy,
+                        h,
+                        vx: work.vx(k) - u[0],
+                        vy: work.vy(k) - u[1],
+                        spin: work.spin(k),
+                    },
                 };
                 b.n += 1;
             }
@@ -317,7 +322,7 @@ impl<'a> WallCtx<'a> {
             let (mut fx, mut fy, mut tq) = (self.bf[0], self.bf[1], 0.0);
             while q < n && cs[q].k == k {
                 let (c, (xi1, xi2)) = (&cs[q], xi[q]);
-                let f = wall_force(&self.wall, c.dx, c.dy, c.h, c.vx, c.vy, c.spin, xi1, xi2);
+                let f = wall_force(&self.wall, &c.at, xi1, xi2);
                 fx += f.fx;
                 fy += f.fy;
                 tq += f.torque;
@@ -463,17 +468,15 @@ mod tests {
                 let h = near.signed;
                 if h > 0.0 && h < wc.wall.r_cut {
                     let (xi1, xi2) = rng::wall_noise(3, model.noise, 11, st.id[k], near.polyline);
-                    let f = wall_force(
-                        &wc.wall,
-                        px - near.wx,
-                        py - near.wy,
+                    let at = WallContact {
+                        dx: px - near.wx,
+                        dy: py - near.wy,
                         h,
-                        work.vx(k),
-                        work.vy(k),
-                        work.spin(k),
-                        xi1,
-                        xi2,
-                    );
+                        vx: work.vx(k),
+                        vy: work.vy(k),
+                        spin: work.spin(k),
+                    };
+                    let f = wall_force(&wc.wall, &at, xi1, xi2);
                     (fx, fy, tq) = (fx + f.fx, fy + f.fy, tq + f.torque);
                     *virial += f.virial;
                     m += 1;
@@ -518,10 +521,18 @@ mod tests {
             double_weight: true,
             ..single
         };
-        let f = wall_force(&single, 0.0, 0.5, 0.5, 1.0, 0.0, 0.0, 0.0, 0.0);
+        let c = WallContact {
+            dx: 0.0,
+            dy: 0.5,
+            h: 0.5,
+            vx: 1.0,
+            vy: 0.0,
+            spin: 0.0,
+        };
+        let f = wall_force(&single, &c, 0.0, 0.0);
         assert!((f.fy - 25.0).abs() < 1e-12);
         assert!((f.fx + 45.0 * 0.25).abs() < 1e-12);
-        let fd = wall_force(&double, 0.0, 0.5, 0.5, 1.0, 0.0, 0.0, 0.0, 0.0);
+        let fd = wall_force(&double, &c, 0.0, 0.0);
         assert!((fd.fx + 45.0 * 0.0625).abs() < 1e-12);
     }
 }
