@@ -1,6 +1,8 @@
 //! The second half-kick, v ← v + ½ Δt (F + F')/m and ω ← ω + ½ Δt (τ + τ')/I (physics.md §3),
 //! and the store of the new forces F', τ' into the state, in the same pass (the workspace's slots
-//! are in the state's order: no scatter).
+//! are in the state's order: no scatter). Where the wall pass left the body force of the
+//! particles far from every wall out of their slots, the kick adds it first
+//! ([`Kick::with_body`]).
 
 use std::ops::Range;
 
