@@ -286,7 +286,7 @@ def test_animations_drawn_in_workers_are_the_ones_drawn_here(built, tmp_path):
         b = (pooled / "report" / "animations" / n).read_bytes()
         assert a == b, n
     summary = (pooled / "report" / "report.html").read_text(encoding="utf-8")
-    assert "in 2 processes, beside the figures" in summary
+    assert "in 2 processes, beside the loading and the figures" in summary
 
 
 def test_an_animation_that_fails_leaves_no_file(study, tmp_path, monkeypatch):
@@ -308,3 +308,19 @@ def test_an_animation_that_fails_leaves_no_file(study, tmp_path, monkeypatch):
 def test_report_jobs_must_be_a_positive_integer(built):
     with pytest.raises(ValueError, match="jobs must be an integer >= 1, got 0"):
         build_report(built[0], animation_frames=2, dpi=50, jobs=0)
+
+
+def test_a_foreseen_run_the_study_cannot_load_gets_no_animation(built, tmp_path):
+    """The workers start on the runs study.json lists as complete constriction runs, before the
+    study is loaded; one whose files then turn out unreadable is not kept by the study, so
+    it gets no animation (and no file), as when the animations are drawn after the loading."""
+    import shutil
+
+    root, _ = built
+    folder = tmp_path / "study"
+    shutil.copytree(root, folder, ignore=shutil.ignore_patterns("report"))
+    (folder / "runs" / "W8_s2" / "capsule.npz").unlink()
+    build_report(folder, animation_frames=4, dpi=50, jobs=2)
+    names = sorted(p.name for p in (folder / "report" / "animations").iterdir())
+    assert len(names) == 5 and not any(n.startswith("W8_s2") for n in names)
+    assert not list((folder / "report" / "animations").glob(".*"))

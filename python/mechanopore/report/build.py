@@ -14,6 +14,7 @@ Output layout (under ``STUDY/report/``)::
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -25,13 +26,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from mechanopore.analysis.transit import ANCHOR, KBT, SCALAR_KEYS
+from mechanopore.analysis.transit import ANCHOR, KBT, SCALAR_KEYS, load_run
 from mechanopore.analysis.units import Cell, physical_flow
 from mechanopore.io.atomic import write_json
 from mechanopore.processes import sigint_ignored, spawn_pool, stop_resource_tracker
 from mechanopore.report.animation import animate_run, ffmpeg_available
 from mechanopore.report.claims import build_claims, claims_frame
-from mechanopore.report.data import Study, load_study
+from mechanopore.report.data import USABLE_STATUSES, RunRecord, Study, load_study
 from mechanopore.report.figures import make_figures
 from mechanopore.report.html import render_html
 from mechanopore.report.provenance import c_decisions, report_provenance
@@ -224,16 +225,16 @@ def build_report(
     out = root / "report"
     for sub in ("figures", "tables", "animations"):
         (out / sub).mkdir(parents=True, exist_ok=True)
-    study = load_study(root, window=window)
-    t_load = time.perf_counter() - t0
-    animated = list(study.complete("constriction")) if animate else []
     with _Animations(
-        [(r.name, r.run) for r in animated],
+        root,
         out / "animations",
         frames=animation_frames,
         fps=fps,
         jobs=_cpus() if jobs is None else jobs,
+        animate=animate,
     ) as animations:
+        study = load_study(root, window=window)
+        t_load = time.perf_counter() - t0
         return _build(study, root, out, animations, t0, t_load, window, min_seeds, dpi)
 
 
@@ -245,52 +246,79 @@ def _cpus() -> int:
         return os.cpu_count() or 1
 
 
+def _animate_folder(folder: Path, meta: dict[str, Any], path: Path, frames: int, fps: int) -> Path:
+    """A worker's animation: the run loaded from its folder, as ``load_study`` loads it."""
+    return animate_run(load_run(folder, meta=meta), path, max_frames=frames, fps=fps)
+
+
 class _Animations:
-    """The constriction runs' animations (``animate_run``), in ``jobs`` worker processes
-    started at once, so that they are drawn while the report's process makes the figures; with
-    ``jobs`` = 1 or a single run they are drawn here when asked for. ``results()`` gives, in
-    the runs' order, ``{"run", "path"}`` or ``{"run", "error"}`` (an animation that fails is
-    reported, not fatal). A context manager: leaving it stops the pool (cancelling what has not
-    started if the report failed or was interrupted) and its resource-tracker helper."""
+    """The constriction runs' animations (``animate_run``). With ``jobs`` > 1, worker processes
+    start at once on the runs that ``study.json`` lists as constriction runs of a usable status,
+    each loading its own run, so that they are drawn while the report's process loads the study
+    and makes the figures; otherwise, and for a run the study kept that was not foreseen, they
+    are drawn here when asked for. ``results(runs)`` gives, in the order of ``runs`` (the
+    study's complete constriction runs), ``{"run", "path"}`` or ``{"run", "error"}`` (an
+    animation that fails is reported, not fatal); a foreseen run the study did not keep (its
+    loading or its metrics failed) is cancelled, or its file removed. A context manager:
+    leaving it stops the pool (cancelling what has not started if the report failed or was
+    interrupted) and its resource-tracker helper."""
 
     def __init__(
-        self, runs: list[tuple[str, Any]], folder: Path, *, frames: int, fps: int, jobs: int
+        self, root: Path, folder: Path, *, frames: int, fps: int, jobs: int, animate: bool
     ) -> None:
         if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
             raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
-        self.runs, self.folder, self.frames, self.fps = runs, folder, frames, fps
+        self.folder, self.frames, self.fps, self.animate = folder, frames, fps, animate
         self.pool: ProcessPoolExecutor | None = None
         # worker processes drawing the animations (0: drawn in this process)
         self.processes = 0
-        self.futures: list[Future[Path]] = []
+        self.futures: dict[str, Future[Path]] = {}
         self.seconds = 0.0
         self.t0 = time.perf_counter()
-        if jobs > 1 and len(runs) > 1:
-            self.processes = min(jobs, len(runs))
-            # the workers start (at the submits) ignoring SIGINT: a Ctrl-C is this process's,
-            # which cancels what has not started and waits for the running animations
-            with sigint_ignored():
-                self.pool = spawn_pool(self.processes)
-                self.futures = [
-                    self.pool.submit(animate_run, run, folder / name, max_frames=frames, fps=fps)
-                    for name, run in runs
-                ]
+        if not animate or jobs == 1:
+            return
+        info = json.loads((root / "study.json").read_text(encoding="utf-8"))
+        foreseen = [RunRecord(dict(m)) for m in info.get("runs", [])]
+        foreseen = [
+            r for r in foreseen if r.series == "constriction" and r.status in USABLE_STATUSES
+        ]
+        if len(foreseen) < 2:
+            return
+        self.processes = min(jobs, len(foreseen))
+        # the workers start (at the submits) ignoring SIGINT: a Ctrl-C is this process's,
+        # which cancels what has not started and waits for the running animations
+        with sigint_ignored():
+            self.pool = spawn_pool(self.processes)
+            for r in foreseen:
+                run_folder = root / str(r.meta.get("folder", f"runs/{r.name}"))
+                self.futures[r.name] = self.pool.submit(
+                    _animate_folder, run_folder, r.meta, folder / r.name, frames, fps
+                )
 
-    def _one(self, name: str, run: Any) -> Path:
-        return animate_run(run, self.folder / name, max_frames=self.frames, fps=self.fps)
-
-    def results(self) -> list[dict[str, str]]:
-        """Waits for (or draws) every animation; ``seconds``: from the pool's start (or from
-        this call, drawn here) to the last one's end."""
+    def results(self, runs: list[RunRecord]) -> list[dict[str, str]]:
+        """Waits for (or draws) the animation of every run of ``runs``; ``seconds``: from the
+        pool's start (or from this call, drawn here) to the last one's end."""
         if self.pool is None:
             self.t0 = time.perf_counter()
+        kept = {r.name for r in runs}
+        unkept = {n: f for n, f in self.futures.items() if n not in kept and not f.cancel()}
         made = []
-        for k, (name, run) in enumerate(self.runs):
+        for r in runs if self.animate else []:
             try:
-                p = self.futures[k].result() if self.pool is not None else self._one(name, run)
-                made.append({"run": name, "path": f"animations/{p.name}"})
+                f = self.futures.get(r.name)
+                p = (
+                    f.result()
+                    if f is not None
+                    else animate_run(
+                        r.run, self.folder / r.name, max_frames=self.frames, fps=self.fps
+                    )
+                )
+                made.append({"run": r.name, "path": f"animations/{p.name}"})
             except Exception as exc:
-                made.append({"run": name, "error": f"{type(exc).__name__}: {exc}"})
+                made.append({"run": r.name, "error": f"{type(exc).__name__}: {exc}"})
+        for f in unkept.values():
+            with contextlib.suppress(Exception):
+                f.result().unlink(missing_ok=True)
         self.seconds = time.perf_counter() - self.t0
         return made
 
@@ -362,7 +390,7 @@ def _build(
     _csv(pd.DataFrame(zone_rows), out / "tables" / "zone_speeds.csv")
 
     # animations (drawn by now in the pool's workers, if there is one)
-    anims = animations.results()
+    anims = animations.results(study.complete("constriction"))
     t_anim = animations.seconds
 
     wall = (
@@ -409,7 +437,7 @@ def _build(
     t_build = time.perf_counter() - t0
     summary["report build time (s)"] = round(t_build, 2)
     summary["of which loading + metrics / animations (s)"] = f"{t_load:.2f} / {t_anim:.2f}" + (
-        f" (in {animations.processes} processes, beside the figures)"
+        f" (in {animations.processes} processes, beside the loading and the figures)"
         if animations.processes
         else ""
     )
