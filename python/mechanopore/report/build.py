@@ -32,7 +32,7 @@ from mechanopore.io.atomic import write_json
 from mechanopore.processes import sigint_ignored, spawn_pool, stop_resource_tracker
 from mechanopore.report.animation import animate_run, ffmpeg_available
 from mechanopore.report.claims import build_claims, claims_frame
-from mechanopore.report.data import USABLE_STATUSES, RunRecord, Study, load_study
+from mechanopore.report.data import USABLE_STATUSES, RunRecord, Study, load_study, run_folder
 from mechanopore.report.figures import make_figures
 from mechanopore.report.html import render_html
 from mechanopore.report.provenance import c_decisions, report_provenance
@@ -290,9 +290,8 @@ class _Animations:
         with sigint_ignored():
             self.pool = spawn_pool(self.processes)
             for r in foreseen:
-                run_folder = root / str(r.meta.get("folder", f"runs/{r.name}"))
                 self.futures[r.name] = self.pool.submit(
-                    _animate_folder, run_folder, r.meta, folder / r.name, frames, fps
+                    _animate_folder, run_folder(root, r.meta), r.meta, folder / r.name, frames, fps
                 )
 
     def results(self, runs: list[RunRecord]) -> list[dict[str, str]]:

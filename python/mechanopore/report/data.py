@@ -29,6 +29,7 @@ __all__ = [
     "aggregate_series",
     "load_study",
     "mean_ci",
+    "run_folder",
 ]
 
 
@@ -147,6 +148,11 @@ def _close(a: float, b: float) -> bool:
     return math.isfinite(a) and math.isfinite(b) and abs(a - b) <= 1e-6 * max(1.0, abs(b))
 
 
+def run_folder(root: Path, meta: dict[str, Any]) -> Path:
+    """The folder of the run that ``study.json`` entry ``meta`` describes, in study ``root``."""
+    return root / str(meta.get("folder", f"runs/{meta.get('name', '')}"))
+
+
 def load_study(path: str | Path, window: float = 2.0) -> Study:
     """Reads study.json, loads every run folder that exists and computes its metrics.
 
@@ -159,7 +165,7 @@ def load_study(path: str | Path, window: float = 2.0) -> Study:
     study = Study(root, info, window=window)
     for meta in info.get("runs", []):
         rec = RunRecord(dict(meta))
-        folder = root / str(meta.get("folder", f"runs/{meta.get('name', '')}"))
+        folder = run_folder(root, meta)
         try:
             rec.run = load_run(folder, meta=meta)
         except (FileNotFoundError, OSError, ValueError, KeyError) as exc:
