@@ -23,11 +23,26 @@ LIST_DEPS := import tomllib; p = tomllib.load(open("pyproject.toml", "rb"))["pro
 
 .PHONY: setup build study sweep example test validate bench fmt lint clean lock
 
+# The extension's Rust build runs beside the pip install: one after the other they took 32 and
+# 38 s of a fresh clone's set-up on 2 cores, side by side 48 (2026-12-24). cargo builds what
+# `maturin develop` builds, with the environment maturin 1.x gives it (the PYO3_* variables), so
+# that maturin then finds every crate fresh; with another maturin's environment it rebuilds the
+# PyO3 crates (slower, never wrong). SIGINT is restored for it (a background job of a
+# non-interactive shell ignores it), so that Ctrl-C stops it with the rest.
+PYO3_SIGNATURE := import sys, struct; v = sys.version_info; \
+	print(sys.implementation.name + "-%d.%d-%dbit" % (v[0], v[1], 8 * struct.calcsize("P")))
+PREBUILD = PYO3_BUILD_EXTENSION_MODULE=1 PYO3_PYTHON=$(abspath $(PY)) \
+	PYTHON_SYS_EXECUTABLE=$(abspath $(PY)) PYO3_ENVIRONMENT_SIGNATURE=$$($(PY) -c '$(PYO3_SIGNATURE)') \
+	env --default-signal=INT cargo build --release -q --lib --features extension-module \
+	--manifest-path crates/mechanopore-py/Cargo.toml
+
 $(STAMP): Makefile pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
-	$(PY) -m pip install -q --upgrade pip
-	$(PY) -c '$(LIST_DEPS)' > $(REQS)
-	$(PY) -m pip install -q -r $(REQS) -c constraints.txt
+	$(PREBUILD) & cargo=$$!; \
+	$(PY) -m pip install -q --upgrade pip && \
+	$(PY) -c '$(LIST_DEPS)' > $(REQS) && \
+	$(PY) -m pip install -q -r $(REQS) -c constraints.txt; pip=$$?; \
+	wait $$cargo || echo "(the Rust build failed: maturin builds it again below)"; exit $$pip
 	touch $@
 
 # re-resolve pyproject.toml's dependencies to their newest versions in a scratch environment and
