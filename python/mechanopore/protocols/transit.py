@@ -126,6 +126,23 @@ def _locked(path: Path):
         fh.close()
 
 
+def _being_made(cache: Path, name: str) -> bool:
+    """Whether another process holds the lock of ``cache/NAME.npz`` now (:func:`_locked`), that
+    is, is making it. A probe only: the answer may be stale at once, which costs a wait or
+    an order, never a result."""
+    try:
+        fh = open(cache / f".{name}.lock", "rb")  # noqa: SIM115 (closed below)
+    except FileNotFoundError:
+        return False
+    with fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return True
+        fcntl.flock(fh, fcntl.LOCK_UN)
+        return False
+
+
 def _soft_start(engine: Any, cfg: RunConfig) -> None:
     r = cfg.run
     soft_start(engine, cfg.integrator.dt, r.soft_start_dt_factor, r.soft_start_steps)
@@ -196,9 +213,13 @@ def _cached(cache: Path, name: str, make: Callable[[], dict[str, Any]]) -> dict[
         return out | {"computed_here": True}
 
 
+def _quiescent_name(cfg: RunConfig) -> str:
+    return f"quiescent_{quiescent_cache_key(cfg)}"
+
+
 def quiescent_reference(cfg: RunConfig, cache: Path, threads: int = 1) -> dict[str, Any]:
     """l0_q, rest area and fluid inside of the capsule at rest (cached in ``cache``)."""
-    return _cached(cache, f"quiescent_{quiescent_cache_key(cfg)}", lambda: _quiescent(cfg, threads))
+    return _cached(cache, _quiescent_name(cfg), lambda: _quiescent(cfg, threads))
 
 
 def _quiescent(cfg: RunConfig, threads: int) -> dict[str, Any]:
@@ -525,10 +546,30 @@ def _references(
     cfg: RunConfig, folder: RunFolder, cache: Path
 ) -> tuple[dict[str, Any], dict[str, Any], list[str]]:
     """The quiescent reference and the developed flow (from the cache or made now), copied
-    into the folder, with the model's warnings."""
+    into the folder, with the model's warnings. The quiescent reference comes first, unless
+    another run is making it now: then the flow does, so that this run does not wait on the
+    lock (at a study's start every worker needs the one reference; one makes it, 5 s, while
+    the others develop their flows). Either order gives the same references."""
     threads = cfg.run.threads
-    q = quiescent_reference(cfg, cache, threads)
+    if _being_made(cache, _quiescent_name(cfg)):
+        flow = _flow_reference(cfg, folder, cache)
+        q = quiescent_reference(cfg, cache, threads)
+    else:
+        q = quiescent_reference(cfg, cache, threads)
+        flow = _flow_reference(cfg, folder, cache)
     atomic_savez(folder.quiescent, **{k: v for k, v in q.items() if k != "computed_here"})
+    warnings = model_warnings(cfg)
+    if not bool(flow["steady"]):
+        warnings.append(
+            "flow development did not reach the steadiness criterion "
+            f"({len(flow['flux_history'])} windows)"
+        )
+    return q, flow, warnings
+
+
+def _flow_reference(cfg: RunConfig, folder: RunFolder, cache: Path) -> dict[str, Any]:
+    """The developed flow (cached), its fields and flux history copied into the folder; the
+    development's progress goes to the folder's ``progress.json``."""
     most = max(1, cfg.protocol.develop_max_windows)
     written = [-math.inf]
 
@@ -539,7 +580,7 @@ def _references(
             written[0] = now
             _write_progress(folder.root, windows / most, stage="develop")
 
-    flow = developed_flow(cfg, cache, threads, on_sample=developing)
+    flow = developed_flow(cfg, cache, cfg.run.threads, on_sample=developing)
     atomic_savez(
         folder.flow_fields,
         **{
@@ -550,13 +591,7 @@ def _references(
         segment_windows=int(flow.get("segment_windows", 0)),
         steady=flow["steady"],
     )
-    warnings = model_warnings(cfg)
-    if not bool(flow["steady"]):
-        warnings.append(
-            "flow development did not reach the steadiness criterion "
-            f"({len(flow['flux_history'])} windows)"
-        )
-    return q, flow, warnings
+    return flow
 
 
 class _Transit:
