@@ -110,3 +110,23 @@ def test_a_tiled_development_gives_the_untiled_flow_at_less_cost():
     assert abs(m4 - m1) < 0.03 * m1, (m1, m4)
     p1, p4 = (np.nanmean(flows[k]["field_vx"][0], axis=0) for k in (1, 4))  # profiles in y
     np.testing.assert_allclose(p4, p1, rtol=0, atol=0.05 * p1.max())
+
+
+def test_the_paper_study_tiles_its_straight_runs_and_the_fastest_in_halves():
+    """The paper study's straight flows develop in fifths, the never-steady f = 0.5 one in
+    halves (in a fifth it blows up, docs/decisions.md), the constrictions' whole; every
+    segment is at least as long as the channel is high."""
+    from mechanopore.studies.paper import FAST_FORCE, FAST_TILES, TILES, study_runs
+
+    for quick in (False, True):
+        for r in study_runs(quick=quick, seeds=1):
+            cfg = parse_config(r.config)
+            k = cfg.protocol.develop_tiles
+            force = cfg.flow.body_force
+            if r.series == "constriction":
+                assert k == 1, r.name
+            else:
+                assert k == (FAST_TILES if force >= FAST_FORCE else TILES), r.name
+                assert cfg.channel.length / k >= cfg.channel.height, r.name
+    fast = [r for r in study_runs(seeds=1) if r.params["body_force"] >= FAST_FORCE]
+    assert [r.name for r in fast if r.series == "straight"] == ["straight_f0.5_s1"]

@@ -16,12 +16,13 @@ from mechanopore.studies.schedule import longest_first, transit_steps
 #: 2026-12-24, results.csv's ``transit_steps``).
 MEASURED = {"W8_s1": 226000, "W12_s1": 90900, "W16_s1": 51740, "straight_f0.04_s1": 30780}
 
-#: Worker seconds of each run of that study (results.csv's ``wall_time_s``).
+#: Worker seconds of each run of a later one (results.csv's ``wall_time_s``; 2026-12-24, 7e48ce5,
+#: the f = 0.5 flow developed in halves).
 SECONDS = {
-    "W8_s1": 313, "W12_s1": 169, "W16_s1": 123, "straight_f0.04_s1": 87,
-    "straight_f0.06_s1": 75, "straight_f0.08_s1": 67, "straight_f0.2_s1": 70,
-    "straight_f0.5_s1": 239, "W8_s2": 240, "W12_s2": 98, "W16_s2": 60, "W8_s3": 239,
-    "W12_s3": 97, "W16_s3": 57,
+    "W8_s1": 343, "W12_s1": 216, "W16_s1": 134, "straight_f0.04_s1": 119,
+    "straight_f0.06_s1": 115, "straight_f0.08_s1": 105, "straight_f0.2_s1": 103,
+    "straight_f0.5_s1": 212, "W8_s2": 228, "W12_s2": 120, "W16_s2": 67, "W8_s3": 247,
+    "W12_s3": 122, "W16_s3": 68,
 }  # fmt: skip
 
 
@@ -70,14 +71,15 @@ def _makespan(order: list[str], jobs: int) -> float:
 
 
 def test_the_paper_study_in_this_order_ends_sooner():
-    """With the measured worker times the study's runs end 23 s sooner on two workers than in
-    the study's own order (997 s against 973 s, the even split 967 s), and each seed's runs of a
-    constriction come at least two places after the seed-1 run that develops its flow."""
+    """With the measured worker times the study's runs end sooner on two workers than in the
+    study's own order (1 103 s against 1 110 s, the even split 1 100 s; with the f = 0.5 flow
+    developed whole it was 973 s against 997 s), and each seed's runs of a constriction come at
+    least two places after the seed-1 run that develops its flow."""
     runs = study_runs()
     order = [r.name for r in _longest_first(runs, Path("/nonexistent"), 2)]
     assert sorted(order) == sorted(r.name for r in runs)
-    assert _makespan(order, 2) < _makespan([r.name for r in runs], 2) - 20
-    assert _makespan(order, 2) < 1.02 * sum(SECONDS.values()) / 2
+    assert _makespan(order, 2) < _makespan([r.name for r in runs], 2)
+    assert _makespan(order, 2) < 1.01 * sum(SECONDS.values()) / 2
     for w in ("W8", "W12", "W16"):
         first = order.index(f"{w}_s1")
         assert all(order.index(f"{w}_s{s}") >= first + 2 for s in (2, 3))

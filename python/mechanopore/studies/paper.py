@@ -50,13 +50,17 @@ PAPER_STRAIGHT = (0.04, 0.08, 0.2, 0.5)
 PAPER_CHECK = 0.06
 #: The straight series' ``protocol.develop_tiles``: segments of 60 × 40 (1.5 heights long).
 TILES = 5
-#: The straight runs developed whole all the same: at f = 0.5 the mean flow is 23–29 rc/τ and
-#: never steady, and in the 60 × 40 segment it blew up at step 50 098 (a particle moved 0.251 rc
-#: in one step, the limit 0.25; measured 2026-12-15), while the whole channel survives.
-UNTILED_FORCE = 0.5
+#: The fastest straight flows: their skin is ``FAST_SKIN`` and their development runs in halves
+#: (``FAST_TILES``). At f = 0.5 the mean flow is 23–29 rc/τ and never steady (a limit cycle,
+#: docs/decisions.md). In the 60 × 40 segment it blew up, a particle moving 0.25 rc in one step
+#: (at step 50 098 with engine version 1, at 53 109 with version 4), while in the 150 × 40 one
+#: it ran its six windows through the whole channel's cycle, window means within 3 % of the
+#: whole channel's (2026-12-24).
+FAST_FORCE = 0.5
+FAST_TILES = 2
 
 
-#: The Verlet skin (rc) of the straight runs at ``UNTILED_FORCE`` and above, where the default
+#: The Verlet skin (rc) of the straight runs at ``FAST_FORCE`` and above, where the default
 #: 0.3 is rebuilt every second step: at f = 0.5 the developed flow's list lasted 2.0 steps at
 #: 0.3 and 4.4 at 0.7, and a step took 0.84–0.90 times as long (alternated 2 000-step runs
 #: from the developed flow, 2026-12-24; docs/decisions.md). Speed only: the forces do not
@@ -66,14 +70,16 @@ FAST_SKIN = 0.7
 
 def _run_section(run: dict[str, Any], width: float | None, force: float) -> dict[str, Any]:
     """``run`` of a study run: ``FAST_SKIN`` for the fastest straight flows."""
-    return dict(run, skin=FAST_SKIN) if width is None and force >= UNTILED_FORCE else run
+    return dict(run, skin=FAST_SKIN) if width is None and force >= FAST_FORCE else run
 
 
 def _tiles(width: float | None, force: float) -> int:
     """``protocol.develop_tiles`` of a run: a straight channel's flow is developed in a
-    periodic fifth of it, tiled and confirmed in the whole channel (docs/decisions.md), except
-    at the fastest force; a constriction's depends on x and is developed whole."""
-    return TILES if width is None and force < UNTILED_FORCE else 1
+    periodic fifth of it (a half at the fastest forces), tiled and confirmed in the whole
+    channel (docs/decisions.md); a constriction's depends on x and is developed whole."""
+    if width is not None:
+        return 1
+    return FAST_TILES if force >= FAST_FORCE else TILES
 
 
 class StudyError(RuntimeError):
