@@ -1016,19 +1016,16 @@ impl<'a> PairCtx<'a> {
             precision: self.precision,
         };
         pairs::evaluate::<T>(&env, &b.p, &mut b.out, self.simd);
-        let f = &b.out;
-        for l in 0..n {
-            let (i, j) = (b.i[l] as usize, b.j[l] as usize);
-            *virial += f.vir[l];
-            // SAFETY: i lies in the running strip's index range and j in it or in the first
-            // column of the next strip (module docs); no strip running now touches them.
-            // without the transverse force the torque lane gets + 0.0, which leaves its +0.0
-            let v = [f.fx[l], f.fy[l], if T { f.tq[l] } else { 0.0 }];
-            unsafe {
-                (*out.f.at(i)).add(v);
-                (*out.f.at(j)).add_reaction(v);
-            }
+        // SAFETY: i lies in the running strip's index range and j in it or in the first column
+        // of the next strip (module docs); no strip running now touches them. simd is set only
+        // when the CPU has AVX2.
+        #[cfg(target_arch = "x86_64")]
+        if self.simd {
+            unsafe { scatter_avx2::<T>(b, n, out, virial) };
+            b.p.n = 0;
+            return;
         }
+        unsafe { scatter::<T>(b, n, out, virial) };
         b.p.n = 0;
     }
 
@@ -1209,6 +1206,62 @@ impl<'a> PairCtx<'a> {
             // SAFETY: g / 64 < last.len() (asserted above).
             i += (*last.get_unchecked(g / 64) >> (g % 64)) as usize & 1;
         }
+    }
+}
+
+/// The flush's scatter of the batch's first `n` pairs, in lane order: Σ r·F^C, then slot i +
+/// (fx, fy, τ, 0) and slot j + (−fx, −fy, τ, 0) (`Slot::add_reaction`). Without the
+/// transverse force the torque lane gets + 0.0, which leaves its +0.0.
+///
+/// # Safety
+/// Every index of the first `n` lanes names a slot of `out` that no other running task
+/// touches.
+#[inline(always)]
+unsafe fn scatter<const T: bool>(b: &Batch, n: usize, out: &ForcePtrs, virial: &mut f64) {
+    let f = &b.out;
+    for l in 0..n {
+        let (i, j) = (b.i[l] as usize, b.j[l] as usize);
+        *virial += f.vir[l];
+        let v = [f.fx[l], f.fy[l], if T { f.tq[l] } else { 0.0 }];
+        (*out.f.at(i)).add(v);
+        (*out.f.at(j)).add_reaction(v);
+    }
+}
+
+/// The flush's scatter with AVX2, lane by lane in batch order as the scalar loop: Σ r·F^C,
+/// then slot i + (fx, fy, τ, 0) and slot j + (−fx, −fy, τ, 0). The reaction is the pair's
+/// vector with the signs of its first two lanes flipped by an exclusive or, where the scalar
+/// `add_reaction` subtracts: IEEE 754 defines a − b as a + (−b), so the bits are the same
+/// (`the_avx2_scatter_is_the_scalar_one`), for two vector operations fewer a pair (a
+/// subtraction and a blend; bench/RESULTS.md, 2026-12-24, eighth session). The mask passes through `black_box`: seen as a constant, the
+/// compiler turns the addition of the negation back into that subtraction and blend.
+///
+/// # Safety
+/// The CPU has AVX2; every index of the batch's first `n` lanes names a slot of `out` that no
+/// other running task touches (as in the flush).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn scatter_avx2<const T: bool>(b: &Batch, n: usize, out: &ForcePtrs, virial: &mut f64) {
+    use std::arch::x86_64::*;
+    const SIGN: i64 = i64::MIN;
+    let m = std::hint::black_box(SIGN);
+    let flip = _mm256_castsi256_pd(_mm256_set_epi64x(0, 0, m, m));
+    let f = &b.out;
+    assert!(n <= BATCH);
+    for l in 0..n {
+        let (i, j) = (
+            *b.i.get_unchecked(l) as usize,
+            *b.j.get_unchecked(l) as usize,
+        );
+        *virial += *f.vir.get_unchecked(l);
+        let tq = if T { *f.tq.get_unchecked(l) } else { 0.0 };
+        let v = _mm256_set_pd(0.0, tq, *f.fy.get_unchecked(l), *f.fx.get_unchecked(l));
+        let (si, sj) = (out.f.at(i) as *mut f64, out.f.at(j) as *mut f64);
+        _mm256_store_pd(si, _mm256_add_pd(_mm256_load_pd(si), v));
+        _mm256_store_pd(
+            sj,
+            _mm256_add_pd(_mm256_load_pd(sj), _mm256_xor_pd(v, flip)),
+        );
     }
 }
 
@@ -1808,6 +1861,80 @@ mod tests {
     /// Every strip's list: whole groups of four, each particle's last group marked, and the
     /// `PAD` tail entries the strip's last particle, so that the lanes the AVX-512 scan reads
     /// past an odd count of groups are self-pairs (r² = 0, rejected even unmasked).
+    /// The AVX2 scatter adds to every slot what the scalar one adds, bit for bit, with and
+    /// without the torque: runs of one i as the list makes them, j anywhere (some twice in a
+    /// row), forces of both signs with zeros of both signs, subnormals and large values.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn the_avx2_scatter_is_the_scalar_one() {
+        if !pairs::have_avx2() {
+            eprintln!("no AVX2 on this CPU: the AVX2 scatter cannot run here");
+            return;
+        }
+        let mut seed = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        let special = [0.0, -0.0, 1e-310, -1e-310, 3.5e300, -2.5e-300];
+        let value = |r: u64| {
+            if r % 7 == 0 {
+                special[(r >> 8) as usize % special.len()]
+            } else {
+                ((r >> 11) as f64 / (1u64 << 53) as f64 - 0.5) * 100.0
+            }
+        };
+        let slots = 300;
+        let mut b = Batch::new();
+        let n = BATCH - 3;
+        for l in 0..n {
+            b.i[l] = (l / 5) as u32;
+            b.j[l] = if l % 9 == 4 {
+                b.j[l - 1]
+            } else {
+                (next() % slots as u64) as u32
+            };
+            b.out.fx[l] = value(next());
+            b.out.fy[l] = value(next());
+            b.out.tq[l] = value(next());
+            b.out.vir[l] = value(next());
+        }
+        let start: Vec<super::super::work::Slot> = (0..slots)
+            .map(|_| super::super::work::Slot([value(next()), value(next()), value(next()), 0.0]))
+            .collect();
+        let run = |avx: bool, torque: bool| {
+            let mut f = start.clone();
+            let out = ForcePtrs {
+                f: crate::parallel::SyncPtr(f.as_mut_ptr()),
+            };
+            let mut virial = 0.25;
+            // SAFETY: every index is below `slots`; one thread; the CPU has AVX2.
+            unsafe {
+                match (avx, torque) {
+                    (false, false) => scatter::<false>(&b, n, &out, &mut virial),
+                    (false, true) => scatter::<true>(&b, n, &out, &mut virial),
+                    (true, false) => scatter_avx2::<false>(&b, n, &out, &mut virial),
+                    (true, true) => scatter_avx2::<true>(&b, n, &out, &mut virial),
+                }
+            }
+            let bits: Vec<[u64; 4]> = f.iter().map(|s| s.0.map(f64::to_bits)).collect();
+            (bits, virial.to_bits())
+        };
+        for torque in [false, true] {
+            let scalar = run(false, torque);
+            assert_eq!(run(true, torque), scalar, "torque {torque}");
+            // the scatter did add something to most slots
+            let moved = scalar
+                .0
+                .iter()
+                .zip(&start)
+                .filter(|(a, s)| **a != s.0.map(f64::to_bits));
+            assert!(moved.count() > slots / 2);
+        }
+    }
+
     #[test]
     fn the_padding_is_the_last_particle() {
         let model = Model::paper_fluid(24.0, 12.0, true, Vec::new());
