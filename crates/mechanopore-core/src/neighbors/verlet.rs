@@ -1233,8 +1233,9 @@ unsafe fn scatter<const T: bool>(b: &Batch, n: usize, out: &ForcePtrs, virial: &
 /// vector with the signs of its first two lanes flipped by an exclusive or, where the scalar
 /// `add_reaction` subtracts: IEEE 754 defines a − b as a + (−b), so the bits are the same
 /// (`the_avx2_scatter_is_the_scalar_one`), for two vector operations fewer a pair (a
-/// subtraction and a blend; bench/RESULTS.md, 2026-12-24, eighth session). The mask passes through `black_box`: seen as a constant, the
-/// compiler turns the addition of the negation back into that subtraction and blend.
+/// subtraction and a blend; bench/RESULTS.md, 2026-12-24, eighth session). The mask passes
+/// through `black_box`: seen as a constant, the compiler turns the addition of the negation
+/// back into that subtraction and blend.
 ///
 /// # Safety
 /// The CPU has AVX2; every index of the batch's first `n` lanes names a slot of `out` that no
@@ -1858,15 +1859,13 @@ mod tests {
         }
     }
 
-    /// Every strip's list: whole groups of four, each particle's last group marked, and the
-    /// `PAD` tail entries the strip's last particle, so that the lanes the AVX-512 scan reads
-    /// past an odd count of groups are self-pairs (r² = 0, rejected even unmasked).
     /// The AVX2 scatter adds to every slot what the scalar one adds, bit for bit, with and
     /// without the torque: runs of one i as the list makes them, j anywhere (some twice in a
     /// row), forces of both signs with zeros of both signs, subnormals and large values.
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn the_avx2_scatter_is_the_scalar_one() {
+        use crate::neighbors::work::Slot;
         if !pairs::have_avx2() {
             eprintln!("no AVX2 on this CPU: the AVX2 scatter cannot run here");
             return;
@@ -1901,8 +1900,8 @@ mod tests {
             b.out.tq[l] = value(next());
             b.out.vir[l] = value(next());
         }
-        let start: Vec<super::super::work::Slot> = (0..slots)
-            .map(|_| super::super::work::Slot([value(next()), value(next()), value(next()), 0.0]))
+        let start: Vec<Slot> = (0..slots)
+            .map(|_| Slot([value(next()), value(next()), value(next()), 0.0]))
             .collect();
         let run = |avx: bool, torque: bool| {
             let mut f = start.clone();
@@ -1935,6 +1934,9 @@ mod tests {
         }
     }
 
+    /// Every strip's list: whole groups of four, each particle's last group marked, and the
+    /// `PAD` tail entries the strip's last particle, so that the lanes the AVX-512 scan reads
+    /// past an odd count of groups are self-pairs (r² = 0, rejected even unmasked).
     #[test]
     fn the_padding_is_the_last_particle() {
         let model = Model::paper_fluid(24.0, 12.0, true, Vec::new());
