@@ -16,8 +16,8 @@ from mechanopore.studies.schedule import longest_first, transit_steps
 #: 2026-12-24, results.csv's ``transit_steps``).
 MEASURED = {"W8_s1": 226000, "W12_s1": 90900, "W16_s1": 51740, "straight_f0.04_s1": 30780}
 
-#: Worker seconds of each run of a later one (results.csv's ``wall_time_s``; 2026-12-24, 7e48ce5,
-#: the f = 0.5 flow developed in halves).
+#: Worker seconds of each run of a later one (results.csv's ``wall_time_s``; 2026-12-24, with the
+#: f = 0.5 flow developed in halves).
 SECONDS = {
     "W8_s1": 343, "W12_s1": 216, "W16_s1": 134, "straight_f0.04_s1": 119,
     "straight_f0.06_s1": 115, "straight_f0.08_s1": 105, "straight_f0.2_s1": 103,
