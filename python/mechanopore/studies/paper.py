@@ -68,18 +68,23 @@ FAST_TILES = 2
 FAST_SKIN = 0.7
 
 
+def _fastest(width: float | None, force: float) -> bool:
+    """Whether a run is one of the fastest straight flows (``FAST_FORCE`` and above)."""
+    return width is None and force >= FAST_FORCE
+
+
 def _run_section(run: dict[str, Any], width: float | None, force: float) -> dict[str, Any]:
     """``run`` of a study run: ``FAST_SKIN`` for the fastest straight flows."""
-    return dict(run, skin=FAST_SKIN) if width is None and force >= FAST_FORCE else run
+    return dict(run, skin=FAST_SKIN) if _fastest(width, force) else run
 
 
 def _tiles(width: float | None, force: float) -> int:
     """``protocol.develop_tiles`` of a run: a straight channel's flow is developed in a
-    periodic fifth of it (a half at the fastest forces), tiled and confirmed in the whole
+    periodic fifth of it (a half for the fastest flows), tiled and confirmed in the whole
     channel (docs/decisions.md); a constriction's depends on x and is developed whole."""
     if width is not None:
         return 1
-    return FAST_TILES if force >= FAST_FORCE else TILES
+    return FAST_TILES if _fastest(width, force) else TILES
 
 
 class StudyError(RuntimeError):
