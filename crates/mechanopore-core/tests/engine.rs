@@ -400,9 +400,10 @@ fn pair_precision_is_validated() {
 }
 
 /// The engine's buffers stay within the memory budget of issue 11 (≤ 200 B per particle, RSS
-/// at 10⁶ particles in bench/RESULTS.md, whose allocator and binary add about 15 B): at most
-/// 190 B per particle of buffers in a small walled channel of the paper fluid (186 measured;
-/// the cells weigh more in a small box), with the pair lists
+/// at 10⁶ particles in bench/RESULTS.md, whose allocator and binary add a few bytes): at most
+/// 194 B per particle of buffers in a small walled channel of the paper fluid (190.7 measured
+/// since the velocity records carry the identifier and kind, 182.7 before; the cells weigh
+/// more in a small box), with the pair lists
 /// at most a quarter larger than their entries, and no buffer growing over many rebuilds.
 #[test]
 fn buffers_stay_within_the_memory_budget() {
@@ -425,7 +426,7 @@ fn buffers_stay_within_the_memory_budget() {
     assert!(e.list_rebuilds() >= r0 + 10, "too few rebuilds to test");
     let per = total(&e) as f64 / n as f64;
     assert!(
-        per <= 190.0,
+        per <= 194.0,
         "{per:.1} B per particle: {:?}",
         e.heap_bytes()
     );

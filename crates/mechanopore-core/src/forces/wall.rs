@@ -366,7 +366,7 @@ mod tests {
             st.y.push(rnd() * 40.0);
             st.id.push(k as u32);
             for q in 0..3 {
-                work.v[3 * k + q] = rnd() - 0.5;
+                work.v[k].0[q] = rnd() - 0.5;
             }
         }
         let far: Vec<u8> = (0..n)
@@ -452,7 +452,7 @@ mod tests {
             st.y.push(7.0 + rnd() * 16.0);
             st.id.push(k as u32);
             for q in 0..3 {
-                work.v[3 * k + q] = rnd() - 0.5;
+                work.v[k].0[q] = rnd() - 0.5;
             }
         }
         let wc = WallCtx::new(&walls, WallParams::of(&model), &model, 11);

@@ -33,6 +33,8 @@ pub(crate) struct StatePtrs {
     pub fx: SyncPtr<f64>,
     pub fy: SyncPtr<f64>,
     pub torque: SyncPtr<f64>,
+    pub id: SyncPtr<u32>,
+    pub kind: SyncPtr<u8>,
 }
 
 impl StatePtrs {
@@ -47,6 +49,8 @@ impl StatePtrs {
             fx: SyncPtr(st.fx.as_mut_ptr()),
             fy: SyncPtr(st.fy.as_mut_ptr()),
             torque: SyncPtr(st.torque.as_mut_ptr()),
+            id: SyncPtr(st.id.as_mut_ptr()),
+            kind: SyncPtr(st.kind.as_mut_ptr()),
         }
     }
 }

@@ -6,7 +6,7 @@ use std::ops::Range;
 
 use super::StatePtrs;
 use crate::model::Model;
-use crate::neighbors::work::{Slot, Work, WorkPtrs, REC};
+use crate::neighbors::work::{tag, Slot, Work, WorkPtrs};
 use crate::parallel::{pass_chunk, pass_chunks, Pool};
 use crate::state::State;
 
@@ -29,29 +29,33 @@ impl Predictor {
     }
 
     /// The records of the particles `r` from their velocities and forces (`src`: vx, vy,
-    /// spin, fx, fy, torque, each the slice of `r`), and zero force slots.
+    /// spin, fx, fy, torque, each the slice of `r`) and their identifiers and kinds (`tags`,
+    /// the slices of `r`), and zero force slots.
     ///
     /// # Safety
     /// `w` points to a workspace resized to at least `r.end` particles, and no other task
     /// touches the records or slots of `r` meanwhile.
-    pub(crate) unsafe fn range(&self, src: [&[f64]; 6], w: &WorkPtrs, r: Range<usize>) {
+    pub(crate) unsafe fn range(
+        &self,
+        src: [&[f64]; 6],
+        tags: (&[u32], &[u8]),
+        w: &WorkPtrs,
+        r: Range<usize>,
+    ) {
         let Predictor { km, ki, spin_on } = *self;
-        let (v, f) = (w.v.slice(REC * r.start..REC * r.end), w.f.slice(r));
+        let (v, f) = (w.v.slice(r.clone()), w.f.slice(r));
         let [svx, svy, sw, sfx, sfy, stq] = src;
-        let recs = v.chunks_exact_mut(REC);
+        let recs = v.iter_mut().zip(tags.0.iter().zip(tags.1));
         let lin = svx.iter().zip(sfx).zip(svy.iter().zip(sfy));
         // two loops, so that neither branches per particle
         if spin_on {
             for ((rec, ((vx, fx), (vy, fy))), (w, tq)) in recs.zip(lin).zip(sw.iter().zip(stq)) {
-                rec[0] = vx + km * fx;
-                rec[1] = vy + km * fy;
-                rec[2] = w + ki * tq;
+                let (r, (&id, &kind)) = rec;
+                r.0 = [vx + km * fx, vy + km * fy, w + ki * tq, tag(id, kind)];
             }
         } else {
-            for (rec, ((vx, fx), (vy, fy))) in recs.zip(lin) {
-                rec[0] = vx + km * fx;
-                rec[1] = vy + km * fy;
-                rec[2] = 0.0;
+            for ((r, (&id, &kind)), ((vx, fx), (vy, fy))) in recs.zip(lin) {
+                r.0 = [vx + km * fx, vy + km * fy, 0.0, tag(id, kind)];
             }
         }
         f.fill(Slot::default());
@@ -62,9 +66,10 @@ impl Predictor {
     pub(crate) fn again(&self, st: &State, w: &mut Work, i: usize) {
         assert!(i < st.len() && w.f.len() >= st.len());
         let src = [&st.vx, &st.vy, &st.spin, &st.fx, &st.fy, &st.torque].map(|a| &a[i..i + 1]);
+        let tags = (&st.id[i..i + 1], &st.kind[i..i + 1]);
         let wp = w.ptrs();
         // SAFETY: i is below the workspace's length (asserted), and w is borrowed mutably.
-        unsafe { self.range(src, &wp, i..i + 1) };
+        unsafe { self.range(src, tags, &wp, i..i + 1) };
     }
 
     /// [`Predictor::range`] from the state's pointers (the fused tail of a step).
@@ -74,7 +79,8 @@ impl Predictor {
     /// indices `r` no other task touches meanwhile.
     pub(crate) unsafe fn range_at(&self, p: &StatePtrs, w: &WorkPtrs, r: Range<usize>) {
         let src = [p.vx, p.vy, p.spin, p.fx, p.fy, p.torque].map(|a| &*a.slice(r.clone()));
-        self.range(src, w, r);
+        let tags = (&*p.id.slice(r.clone()), &*p.kind.slice(r.clone()));
+        self.range(src, tags, w, r);
     }
 }
 
@@ -88,7 +94,8 @@ pub(crate) fn predict(pool: &Pool, st: &State, model: &Model, lambda_dt: f64, w:
     pool.for_each(pass_chunks(n), |c| {
         let r = pass_chunk(c, n);
         let src = [&st.vx, &st.vy, &st.spin, &st.fx, &st.fy, &st.torque].map(|a| &a[r.clone()]);
+        let tags = (&st.id[r.clone()], &st.kind[r.clone()]);
         // SAFETY: w has n particles; chunks are disjoint ranges of k, and of their records.
-        unsafe { pred.range(src, &wp, r) };
+        unsafe { pred.range(src, tags, &wp, r) };
     });
 }

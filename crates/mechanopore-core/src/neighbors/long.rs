@@ -3,7 +3,7 @@
 //! particles, with the bonded-neighbour rule of physics.md §5.4. Serial, in identifier order, so
 //! the sums do not depend on the thread count.
 
-use super::work::{Work, REC};
+use super::work::Work;
 use crate::domain::Domain;
 use crate::forces::{fdpd_pair, PairParams};
 use crate::membranes::beads::Beads;
@@ -88,9 +88,9 @@ impl LongPairs {
         let State { x, y, id, kind, .. } = st;
         let Work { v, f: out } = work;
         let (vx, vy, spin) = (
-            |k: usize| v[REC * k],
-            |k: usize| v[REC * k + 1],
-            |k: usize| v[REC * k + 2],
+            |k: usize| v[k].0[0],
+            |k: usize| v[k].0[1],
+            |k: usize| v[k].0[2],
         );
         let domain = Domain::of(m);
         let nk = self.nk;

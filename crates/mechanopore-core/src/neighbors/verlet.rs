@@ -52,7 +52,7 @@
 //! terms in list order, and a pair's result does not depend on its lane).
 
 use super::cells::{CellList, Grid};
-use super::work::{ForcePtrs, Work, LANES, REC};
+use super::work::{ForcePtrs, Work, LANES};
 use crate::domain::Domain;
 use crate::forces::PairParams;
 use crate::model::{Model, PairPrecision};
@@ -966,16 +966,14 @@ impl VerletList {
 }
 
 impl<'a> PairCtx<'a> {
-    /// Evaluates the batched pairs (noise and kernel in `pairs`, SIMD where allowed), then the
-    /// scatter in lane order. It first fills the batch's identifiers, kind pairs, velocity
-    /// differences and mean spins from `i`, `j` (`prepare_avx2` where the CPU has AVX2).
+    /// Fills the batch's identifiers, kind pairs, velocity differences and mean spins of its
+    /// first `n` lanes from `i`, `j` (`prepare_avx2` where the CPU has AVX2, the rest here).
     #[inline(always)]
-    fn flush<const T: bool>(&self, b: &mut Batch, out: &ForcePtrs, virial: &mut f64) {
+    fn prepare(&self, b: &mut Batch, n: usize) {
         let w = self.w;
-        let n = b.p.n.min(BATCH);
         let (id, kind, v) = (self.id, self.kind, &w.v[..]);
         let len = id.len();
-        assert!(kind.len() == len && v.len() > REC * len);
+        assert!(kind.len() == len && v.len() >= len);
         let mut from = 0;
         #[cfg(target_arch = "x86_64")]
         if self.simd {
@@ -993,12 +991,12 @@ impl<'a> PairCtx<'a> {
                     *id.get_unchecked(j),
                     *kind.get_unchecked(i),
                     *kind.get_unchecked(j),
-                    *v.get_unchecked(REC * i),
-                    *v.get_unchecked(REC * j),
-                    *v.get_unchecked(REC * i + 1),
-                    *v.get_unchecked(REC * j + 1),
-                    *v.get_unchecked(REC * i + 2),
-                    *v.get_unchecked(REC * j + 2),
+                    v.get_unchecked(i).0[0],
+                    v.get_unchecked(j).0[0],
+                    v.get_unchecked(i).0[1],
+                    v.get_unchecked(j).0[1],
+                    v.get_unchecked(i).0[2],
+                    v.get_unchecked(j).0[2],
                 )
             };
             b.p.id_lo[l] = a.min(c);
@@ -1008,6 +1006,14 @@ impl<'a> PairCtx<'a> {
             b.p.dvy[l] = vyi - vyj;
             b.p.wbar[l] = 0.5 * (wi + wj);
         }
+    }
+
+    /// Evaluates the batched pairs (noise and kernel in `pairs`, SIMD where allowed), then the
+    /// scatter in lane order, after [`PairCtx::prepare`].
+    #[inline(always)]
+    fn flush<const T: bool>(&self, b: &mut Batch, out: &ForcePtrs, virial: &mut f64) {
+        let n = b.p.n.min(BATCH);
+        self.prepare(b, n);
         let env = PairEnv {
             params: self.params,
             seed: self.seed,
@@ -1269,8 +1275,8 @@ unsafe fn scatter_avx2<const T: bool>(b: &Batch, n: usize, out: &ForcePtrs, viri
 impl PairCtx<'_> {
     /// The flush's preparation of the whole groups of four lanes below `n`: the identifiers
     /// (min, max), the kind pairs, ṽ_i − ṽ_j and ½ (ω̃_i + ω̃_j), the scalar flush's operations,
-    /// on values loaded two by two into register halves. Returns where the scalar preparation
-    /// takes over.
+    /// on the records loaded one per register and transposed, the identifiers and kinds taken
+    /// from the records' tags (`work::tag`). Returns where the scalar preparation takes over.
     ///
     /// # Safety
     /// The CPU has AVX2.
@@ -1280,21 +1286,24 @@ impl PairCtx<'_> {
         use std::arch::x86_64::*;
         let w = self.w;
         let len = self.id.len();
-        // each record load reads REC + 1 doubles: the last record's reads the padding double
-        assert!(w.v.len() > REC * len);
-        let (pv, pid) = (w.v.as_ptr(), self.id.as_ptr());
-        assert!(self.kind.len() == len);
-        let (kind, nk) = (self.kind.as_ptr(), self.nk);
-        // SAFETY: the batch holds indices of this state only (below len).
-        let rec = |k: usize| _mm256_loadu_pd(pv.add(REC * k));
-        let ids = |k: [usize; 4]| {
-            _mm_setr_epi32(
-                *pid.add(k[0]) as i32,
-                *pid.add(k[1]) as i32,
-                *pid.add(k[2]) as i32,
-                *pid.add(k[3]) as i32,
-            )
+        assert!(w.v.len() >= len);
+        let pv = w.v.as_ptr();
+        let nk = self.nk;
+        // SAFETY: the batch holds indices of this state only (below len); records are aligned
+        // to 32 bytes.
+        let rec = |k: usize| _mm256_load_pd(pv.add(k) as *const f64);
+        // the tags of four records: [t0 t1 t2 t3], then their 32-bit halves split into the
+        // identifiers (low halves) and the exponent-and-kind words (high halves)
+        let split = _mm256_setr_epi32(0, 2, 4, 6, 1, 3, 5, 7);
+        let tags = |r: &[__m256d; 4]| {
+            let (a, c) = (
+                _mm256_unpackhi_pd(r[0], r[1]),
+                _mm256_unpackhi_pd(r[2], r[3]),
+            );
+            let t = _mm256_castpd_si256(_mm256_permute2f128_pd::<0x31>(a, c));
+            _mm256_permutevar8x32_epi32(t, split)
         };
+        let kind_bits = _mm_set1_epi32(0xFF);
         let half = _mm256_set1_pd(0.5);
         let mut l = 0;
         while l + LANES <= n {
@@ -1303,7 +1312,7 @@ impl PairCtx<'_> {
             debug_assert!(i.iter().chain(&j).all(|&k| k < len));
             // per pair q, the records' difference (ṽx, ṽy of i − j) and sum (ω̃ of i + j),
             // then transposed into four pairs per register: the same subtractions and
-            // additions, lane by lane, as the scalar code
+            // additions, lane by lane, as the scalar code (the tag lanes' are discarded)
             let (ri, rj): ([__m256d; 4], [__m256d; 4]) = (
                 core::array::from_fn(|q| rec(i[q])),
                 core::array::from_fn(|q| rec(j[q])),
@@ -1331,7 +1340,8 @@ impl PairCtx<'_> {
             _mm256_storeu_pd(b.p.dvx.as_mut_ptr().add(l), dvx);
             _mm256_storeu_pd(b.p.dvy.as_mut_ptr().add(l), dvy);
             _mm256_storeu_pd(b.p.wbar.as_mut_ptr().add(l), wbar);
-            let (a, c) = (ids(i), ids(j));
+            let (ti, tj) = (tags(&ri), tags(&rj));
+            let (a, c) = (_mm256_castsi256_si128(ti), _mm256_castsi256_si128(tj));
             _mm_storeu_si128(
                 b.p.id_lo.as_mut_ptr().add(l) as *mut __m128i,
                 _mm_min_epu32(a, c),
@@ -1346,16 +1356,9 @@ impl PairCtx<'_> {
                 _mm_storeu_si128(kp, _mm_setzero_si128());
             } else {
                 // ki nk + kj in 32-bit lanes (exact: nk² entries fit easily)
-                let kinds = |k: [usize; 4]| {
-                    _mm_setr_epi32(
-                        *kind.add(k[0]) as i32,
-                        *kind.add(k[1]) as i32,
-                        *kind.add(k[2]) as i32,
-                        *kind.add(k[3]) as i32,
-                    )
-                };
-                let ki = _mm_mullo_epi32(kinds(i), _mm_set1_epi32(nk as i32));
-                _mm_storeu_si128(kp, _mm_add_epi32(ki, kinds(j)));
+                let kinds = |t: __m256i| _mm_and_si128(_mm256_extracti128_si256::<1>(t), kind_bits);
+                let ki = _mm_mullo_epi32(kinds(ti), _mm_set1_epi32(nk as i32));
+                _mm_storeu_si128(kp, _mm_add_epi32(ki, kinds(tj)));
             }
             l += LANES;
         }
@@ -1931,6 +1934,83 @@ mod tests {
                 .zip(&start)
                 .filter(|(a, s)| **a != s.0.map(f64::to_bits));
             assert!(moved.count() > slots / 2);
+        }
+    }
+
+    /// The AVX2 preparation fills a batch as the scalar loop does, bit for bit, the identifiers
+    /// and kinds taken from the records' tags: identifiers across the whole u32 range (0, 2³¹,
+    /// u32::MAX and their neighbours), one kind and three, records the predictor wrote. It
+    /// fails if a tag's identifier or kind is read from the wrong half or lane.
+    #[test]
+    fn the_avx2_preparation_is_the_scalar_one() {
+        if !pairs::have_avx2() {
+            return;
+        }
+        let model = Model::paper_fluid(10.0, 10.0, true, Vec::new());
+        let mut rnd = crate::testing::uniform(23);
+        let n = 500;
+        let mut st = at_rest((0..n).map(|_| (10.0 * rnd(), 10.0 * rnd())));
+        let special = [0, 1, 2, 1 << 31, (1 << 31) - 1, u32::MAX - 1, u32::MAX];
+        for k in 0..n {
+            st.id[k] = special.get(k).copied().unwrap_or((rnd() * 4.2e9) as u32);
+            for a in [&mut st.vx, &mut st.vy, &mut st.spin, &mut st.fx, &mut st.fy] {
+                a[k] = rnd() - 0.5;
+            }
+            st.torque[k] = rnd() - 0.5;
+        }
+        let pool = Pool::new(1).unwrap();
+        let pairs_of = |b: &mut Batch, rnd: &mut dyn FnMut() -> f64| {
+            for l in 0..BATCH {
+                b.i[l] = ((l / 5) % n) as u32;
+                b.j[l] = (rnd() * n as f64) as u32 % n as u32;
+            }
+        };
+        for nk in [1usize, 3] {
+            for k in 0..n {
+                st.kind[k] = (k % nk) as u8;
+            }
+            let mut w = Work::default();
+            crate::integrate::predict::predict(&pool, &st, &model, 0.0065, &mut w);
+            let mut b0 = Batch::new();
+            pairs_of(&mut b0, &mut rnd);
+            let prepared = |simd: bool| {
+                let ctx = PairCtx {
+                    x: &st.x,
+                    y: &st.y,
+                    id: &st.id,
+                    kind: &st.kind,
+                    w: &w,
+                    lx: 10.0,
+                    ly: 10.0,
+                    periodic_y: true,
+                    params: &[],
+                    nk,
+                    r2_max: 1.0,
+                    seed: 1,
+                    step: 0,
+                    noise: Noise::Uniform,
+                    precision: PairPrecision::Mixed,
+                    simd,
+                    avx512: false,
+                };
+                let mut b = Batch::new();
+                b.i = b0.i;
+                b.j = b0.j;
+                // an uneven count: the scalar loop takes the last lanes on both ways
+                ctx.prepare(&mut b, BATCH - 3);
+                let p = &b.p;
+                let bits = |a: &[f64; BATCH]| a.map(f64::to_bits);
+                (
+                    (p.id_lo, p.id_hi, p.kp),
+                    (bits(&p.dvx), bits(&p.dvy), bits(&p.wbar)),
+                )
+            };
+            let scalar = prepared(false);
+            assert_eq!(prepared(true), scalar, "{nk} kinds");
+            // the lanes hold the pairs' values, not zeros
+            let (ids, kinds) = (scalar.0 .1, scalar.0 .2);
+            assert!(ids[..BATCH - 3].iter().filter(|&&h| h > 1 << 31).count() > BATCH / 4);
+            assert_eq!(kinds[..BATCH - 3].iter().any(|&k| k > 0), nk > 1);
         }
     }
 

@@ -44,28 +44,45 @@ impl Slot {
     }
 }
 
+/// One particle's predicted velocity record, (ṽx, ṽy, ω̃, tag), aligned to 32 bytes so that a
+/// record is one aligned 256-bit load. The tag ([`tag`]) carries the particle's identifier and
+/// kind, so that the batch preparation of the pair loop takes both from the record it loads
+/// anyway instead of from two more arrays.
+#[derive(Debug, Default, Clone, Copy, PartialEq)]
+#[repr(C, align(32))]
+pub(crate) struct Rec(pub(crate) [f64; 4]);
+
+/// The exponent bits of every [`tag`]: its value lies in [2, 4), a normal number, so that the
+/// preparation's vector subtraction and addition, which take the tag lanes along (and discard
+/// them), never meet a subnormal operand.
+const TAG_EXPONENT: u64 = 0x4000_0000_0000_0000;
+
+/// The tag lane of a record: the identifier in the low 32 bits of the mantissa, the kind in the
+/// 8 above them.
+#[inline(always)]
+pub(crate) fn tag(id: u32, kind: u8) -> f64 {
+    f64::from_bits(TAG_EXPONENT | (kind as u64) << 32 | id as u64)
+}
+
 /// Predicted velocities ṽ, ω̃ and the new forces, one entry per particle of the state.
 ///
-/// The predicted velocity and spin of particle k are one record, `v[3k..3k + 3]` = (ṽx, ṽy,
-/// ω̃), so that the batch preparation of the pair loop takes a particle's three in one 256-bit
-/// load (which reads one double past the record: `v` ends with a padding double so that the
-/// last record's load stays inside it). Three arrays cost the same 24 bytes a particle but
-/// three loads (and three inserts) a particle.
+/// The predicted velocity and spin of particle k are one record, `v[k]` = (ṽx, ṽy, ω̃, tag), so
+/// that the batch preparation of the pair loop takes a particle's three, its identifier and its
+/// kind in one aligned 256-bit load. Three arrays cost three loads (and three inserts) a
+/// particle, and the identifier and kind two more.
 #[derive(Debug, Default, Clone)]
 pub(crate) struct Work {
-    /// The records (ṽx, ṽy, ω̃) of the particles, then one padding double.
-    pub(crate) v: Vec<f64>,
+    /// The records (ṽx, ṽy, ω̃, tag) of the particles.
+    pub(crate) v: Vec<Rec>,
     /// The new force and torque of each particle.
     pub(crate) f: Vec<Slot>,
 }
 
-/// Doubles per record of `Work::v`.
-pub(crate) const REC: usize = 3;
-
 impl Work {
     /// Bytes of the arrays' buffers (their capacities).
     pub(crate) fn heap_bytes(&self) -> usize {
-        8 * self.v.capacity() + std::mem::size_of::<Slot>() * self.f.capacity()
+        std::mem::size_of::<Rec>() * self.v.capacity()
+            + std::mem::size_of::<Slot>() * self.f.capacity()
     }
 
     /// The number of particles.
@@ -76,24 +93,24 @@ impl Work {
     /// ṽx of particle k.
     #[inline(always)]
     pub(crate) fn vx(&self, k: usize) -> f64 {
-        self.v[REC * k]
+        self.v[k].0[0]
     }
 
     /// ṽy of particle k.
     #[inline(always)]
     pub(crate) fn vy(&self, k: usize) -> f64 {
-        self.v[REC * k + 1]
+        self.v[k].0[1]
     }
 
     /// ω̃ of particle k.
     #[inline(always)]
     pub(crate) fn spin(&self, k: usize) -> f64 {
-        self.v[REC * k + 2]
+        self.v[k].0[2]
     }
 
     /// Sizes every array for `n` particles.
     pub(crate) fn resize(&mut self, n: usize) {
-        self.v.resize(REC * n + 1, 0.0);
+        self.v.resize(n, Rec::default());
         self.f.resize(n, Slot::default());
     }
 
@@ -108,7 +125,12 @@ impl Work {
         // covers its n slots only (8 n words).
         let words =
             unsafe { std::slice::from_raw_parts_mut(f.as_mut_ptr() as *mut u32, 8 * f.len()) };
-        (&mut self.v[..n], &mut words[..n])
+        // SAFETY: a record is 32 bytes of plain f64s (repr(C), no padding); the view borrows
+        // `v` mutably and covers its n records only (4 n doubles).
+        let v = &mut self.v;
+        let doubles =
+            unsafe { std::slice::from_raw_parts_mut(v.as_mut_ptr() as *mut f64, 4 * v.len()) };
+        (&mut doubles[..n], &mut words[..n])
     }
 
     /// The forces as three arrays (fx, fy, torque).
@@ -121,8 +143,8 @@ impl Work {
 /// Raw pointers to every array of a [`Work`], for the predictor (chunks write disjoint slots).
 #[derive(Clone, Copy)]
 pub(crate) struct WorkPtrs {
-    /// The velocity records (`REC` doubles a particle).
-    pub v: SyncPtr<f64>,
+    /// The velocity records.
+    pub v: SyncPtr<Rec>,
     pub f: SyncPtr<Slot>,
 }
 
