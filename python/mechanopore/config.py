@@ -635,6 +635,14 @@ class ProtocolConfig(_Section):
         "whole channel for one window or more (the flow of a straight channel does not depend "
         "on x; 1 = develop the whole channel).",
     )
+    develop_confirm_window: int | None = Field(
+        None,
+        ge=100,
+        description="[C] steps of each whole-channel window that confirms a tiled development "
+        "(develop_tiles > 1), judged against the segment's last window by develop_tolerance, the "
+        "fields binned in the last; None = develop_window (the segment has already met the "
+        "criterion, so the confirmation checks the tiled state and decorrelates the copies).",
+    )
     develop_seed: int = Field(
         12345,
         ge=0,
@@ -697,6 +705,11 @@ class RunConfig(_Section):
     def _tiles_need_a_straight_channel(self) -> RunConfig:
         k, ch = self.protocol.develop_tiles, self.channel
         if k == 1:
+            if self.protocol.develop_confirm_window is not None:
+                raise ValueError(
+                    "protocol.develop_confirm_window: only a tiled development (develop_tiles "
+                    "> 1) has a confirming window; remove it, or set develop_tiles"
+                )
             return self
         if ch.kind != "straight":
             raise ValueError(
@@ -1054,6 +1067,7 @@ def load_config(path: str | os.PathLike) -> RunConfig:
 HASH_NEUTRAL: dict[tuple[str, str], Any] = {
     ("integrator", "pair_precision"): "double",
     ("protocol", "develop_tiles"): 1,
+    ("protocol", "develop_confirm_window"): None,
 }
 
 

@@ -79,6 +79,29 @@ def test_tiles_name_their_own_cache_and_one_tile_keeps_the_old_names():
     assert transit.flow_cache_key(parse_config(data)) == transit.flow_cache_key(one)
 
 
+def test_a_confirming_window_needs_tiles_and_a_hundred_steps():
+    with pytest.raises(ConfigError) as info:
+        parse_config(_straight(1, develop_confirm_window=400))
+    assert "protocol.develop_confirm_window" in str(info.value) and "develop_tiles" in str(
+        info.value
+    )
+    with pytest.raises(ConfigError) as info:
+        parse_config(_straight(4, develop_confirm_window=99))
+    assert "develop_confirm_window" in str(info.value)
+    # the segment a tiled development runs in has no tiles, so no confirming window either
+    segment = transit.segment_config(parse_config(_straight(4, develop_confirm_window=400)))
+    assert segment.protocol.develop_tiles == 1
+    assert segment.protocol.develop_confirm_window is None
+
+
+def test_a_confirming_window_names_its_own_cache_and_none_keeps_the_old_name():
+    plain, short = (parse_config(_straight(4, develop_confirm_window=w)) for w in (None, 400))
+    assert transit.flow_cache_key(plain) != transit.flow_cache_key(short)
+    data = _straight(4)
+    assert "develop_confirm_window" not in data["protocol"]
+    assert transit.flow_cache_key(parse_config(data)) == transit.flow_cache_key(plain)
+
+
 def _mean_flow(cfg, flow, steps: int = 30000, every: int = 100) -> float:
     """The mean flow velocity of a developed flow over ``steps`` more steps."""
     model = cfg.engine_model(cfg.protocol.develop_seed)
@@ -100,6 +123,7 @@ def test_a_tiled_development_gives_the_untiled_flow_at_less_cost():
     particle-steps."""
     cfgs = {k: parse_config(_straight(k)) for k in (1, 4)}
     flows = {k: transit._develop(cfg, 1) for k, cfg in cfgs.items()}
+    _a_short_confirmation_keeps_the_flow(cfgs, flows)
     assert flows[1]["segment_windows"] == 0
     assert 4 <= flows[4]["segment_windows"] < len(flows[4]["flux_history"])
     assert flows[1]["steady"] and flows[4]["steady"]
@@ -115,18 +139,47 @@ def test_a_tiled_development_gives_the_untiled_flow_at_less_cost():
 def test_the_paper_study_tiles_its_straight_runs_and_the_fastest_in_halves():
     """The paper study's straight flows develop in fifths, the never-steady f = 0.5 one in
     halves (in a fifth it blows up, docs/decisions.md), the constrictions' whole; every
-    segment is at least as long as the channel is high."""
-    from mechanopore.studies.paper import FAST_FORCE, FAST_TILES, TILES, study_runs
+    segment is at least as long as the channel is high, and every tiled flow is confirmed in
+    a fifth of a window."""
+    from mechanopore.studies.paper import (
+        CONFIRM_PARTS,
+        FAST_FORCE,
+        FAST_TILES,
+        TILES,
+        study_runs,
+    )
 
     for quick in (False, True):
         for r in study_runs(quick=quick, seeds=1):
             cfg = parse_config(r.config)
             k = cfg.protocol.develop_tiles
             force = cfg.flow.body_force
+            confirm = cfg.protocol.develop_confirm_window
             if r.series == "constriction":
-                assert k == 1, r.name
+                assert k == 1 and confirm is None, r.name
             else:
                 assert k == (FAST_TILES if force >= FAST_FORCE else TILES), r.name
                 assert cfg.channel.length / k >= cfg.channel.height, r.name
+                # a fifth of the window confirms the tiled flow in the whole channel
+                assert confirm == cfg.protocol.develop_window // CONFIRM_PARTS, r.name
     fast = [r for r in study_runs(seeds=1) if r.params["body_force"] >= FAST_FORCE]
     assert [r.name for r in fast if r.series == "straight"] == ["straight_f0.5_s1"]
+
+
+def _a_short_confirmation_keeps_the_flow(cfgs, flows) -> None:
+    """The same tiled development with a confirming window of 400 steps instead of 2000: the
+    same segment windows bit for bit (the segment does not see the field), one confirming
+    window judged, 1600 steps of the whole channel fewer, its fields binned over those 400
+    steps, and the same mean flow within 3 % of the untiled one (as in the caller)."""
+    short_cfg = parse_config(_straight(4, develop_confirm_window=400))
+    short, tiled = transit._develop(short_cfg, 1), flows[4]
+    k = tiled["segment_windows"]
+    assert short["segment_windows"] == k
+    np.testing.assert_array_equal(short["flux_history"][:k], tiled["flux_history"][:k])
+    assert short["steady"] and len(short["flux_history"]) == k + 1 == len(tiled["flux_history"])
+    n = len(short["x"])
+    assert tiled["particle_steps"] - short["particle_steps"] == n * 1600
+    assert short["engine_step"] == tiled["engine_step"] - 1600
+    assert short["field_samples"] == 400 // short_cfg.run.fields_every
+    m1, m4 = (_mean_flow(c, f) for c, f in ((cfgs[1], flows[1]), (short_cfg, short)))
+    assert abs(m4 - m1) < 0.03 * m1, (m1, m4)

@@ -10,19 +10,19 @@ import pytest
 
 from mechanopore.config import parse_config
 from mechanopore.studies.paper import _longest_first, study_runs
-from mechanopore.studies.schedule import longest_first, transit_steps
+from mechanopore.studies.schedule import expected_cost, longest_first, transit_steps
 
 #: Transit steps of the paper study's seed-1 runs (``make study`` from a fresh clone,
 #: 2026-12-24, results.csv's ``transit_steps``).
 MEASURED = {"W8_s1": 226000, "W12_s1": 90900, "W16_s1": 51740, "straight_f0.04_s1": 30780}
 
-#: Worker seconds of each run of a later one (results.csv's ``wall_time_s``; 2026-12-24, with the
-#: f = 0.5 flow developed in halves).
+#: Worker seconds of each run of a later one (results.csv's ``wall_time_s``; 2026-12-24, ninth
+#: session, with the straight flows confirmed in 20 tau windows, on a slow host).
 SECONDS = {
-    "W8_s1": 343, "W12_s1": 216, "W16_s1": 134, "straight_f0.04_s1": 119,
-    "straight_f0.06_s1": 115, "straight_f0.08_s1": 105, "straight_f0.2_s1": 103,
-    "straight_f0.5_s1": 212, "W8_s2": 228, "W12_s2": 120, "W16_s2": 67, "W8_s3": 247,
-    "W12_s3": 122, "W16_s3": 68,
+    "W8_s1": 463, "W12_s1": 281, "W16_s1": 199, "straight_f0.04_s1": 118,
+    "straight_f0.06_s1": 71, "straight_f0.08_s1": 83, "straight_f0.2_s1": 65,
+    "straight_f0.5_s1": 191, "W8_s2": 349, "W12_s2": 173, "W16_s2": 85, "W8_s3": 366,
+    "W12_s3": 143, "W16_s3": 101,
 }  # fmt: skip
 
 
@@ -50,6 +50,22 @@ def test_the_estimate_follows_the_flux():
     assert transit_steps(still) == still.protocol.max_transit_steps
 
 
+def test_a_development_counts_its_windows_and_a_tiled_one_its_confirmation():
+    """An untiled development: the mean of the fewest and most windows of the channel; a
+    tiled one: as many of the segment, plus the confirming window of the whole channel."""
+    from mechanopore import geometry
+
+    for name, tiles, confirm in (("W12_s1", 1, None), ("straight_f0.04_s1", 5, 4000)):
+        cfg = _cfg(name)
+        p = cfg.protocol
+        assert (p.develop_tiles, p.develop_confirm_window) == (tiles, confirm)
+        n = cfg.system.density * geometry.fluid_area(cfg.channel.to_geometry())
+        windows = 0.5 * (p.develop_min_windows + p.develop_max_windows)
+        extra = expected_cost(cfg, develops=True) - expected_cost(cfg, develops=False)
+        want = n * (p.develop_window * windows / tiles + (confirm or 0))
+        assert extra == pytest.approx(want, rel=1e-12), name
+
+
 def test_longest_first_keeps_a_flows_reusers_a_round_behind_it():
     assert longest_first([1.0, 5.0, 3.0], [None] * 3, 2) == [1, 2, 0]
     # item 1 reuses item 0's flow: with two workers it goes two places after it
@@ -72,9 +88,9 @@ def _makespan(order: list[str], jobs: int) -> float:
 
 def test_the_paper_study_in_this_order_ends_sooner():
     """With the measured worker times the study's runs end sooner on two workers than in the
-    study's own order (1 103 s against 1 110 s, the even split 1 100 s; with the f = 0.5 flow
-    developed whole it was 973 s against 997 s), and each seed's runs of a constriction come at
-    least two places after the seed-1 run that develops its flow."""
+    study's own order (1 347 s against 1 364 s, the even split 1 344 s, on a slow host; before
+    the straight flows' shorter confirmation 1 103 s against 1 110 s), and each seed's runs of
+    a constriction come at least two places after the seed-1 run that develops its flow."""
     runs = study_runs()
     order = [r.name for r in _longest_first(runs, Path("/nonexistent"), 2)]
     assert sorted(order) == sorted(r.name for r in runs)

@@ -12,7 +12,8 @@ Protocol:
    ``develop_tolerance`` between windows (T-23). Cached and shared across run seeds and capsule
    settings (seeded by ``protocol.develop_seed``); its binned fields are the Fig. 4 maps. A
    straight channel may develop in one periodic segment of ``length / protocol.develop_tiles``
-   that is then tiled along x and confirmed in the whole channel (its flow does not depend on x).
+   that is then tiled along x and confirmed in the whole channel (its flow does not depend on x),
+   in windows of ``protocol.develop_confirm_window`` steps where set.
 3. **Insertion** (``mechanopore.model.insert_capsules``): the capsule at ``capsule.centres``
    into the developed flow; bead velocities = the local mean fluid velocity, spins 0; the
    interior filled at the local fluid density (``capsule.interior = "density"``) or kept as
@@ -306,8 +307,14 @@ def flow_cache_key(cfg: RunConfig) -> str:
             "min": p.develop_min_windows,
             "max": p.develop_max_windows,
             "seed": p.develop_seed,
-            # only when tiled, so that the caches of untiled flows keep their names
+            # only when tiled, so that the caches of untiled flows keep their names, and the
+            # confirming window only when set
             **({"tiles": p.develop_tiles} if p.develop_tiles > 1 else {}),
+            **(
+                {"confirm": p.develop_confirm_window}
+                if p.develop_confirm_window is not None
+                else {}
+            ),
             "field_bin": cfg.run.field_bin,
             "soft": [cfg.run.soft_start_steps, cfg.run.soft_start_dt_factor],
             # the list's parameters change the bits (the cell order), not the physics, and
@@ -366,6 +373,7 @@ def segment_config(cfg: RunConfig) -> RunConfig:
     data["channel"]["length"] = cfg.channel.length / cfg.protocol.develop_tiles
     data["capsule"]["enabled"] = False
     data["protocol"]["develop_tiles"] = 1
+    data["protocol"]["develop_confirm_window"] = None
     return parse_config(data)
 
 
@@ -388,9 +396,11 @@ def _windows(
     *,
     fields: bool,
     judged: bool = False,
+    window: int | None = None,
     on_sample: Callable[[float], None] | None = None,
 ) -> bool:
-    """Development windows of ``cfg.protocol.develop_window`` steps on ``e``, at most ``most``,
+    """Development windows of ``window`` steps (``cfg.protocol.develop_window`` where None) on
+    ``e``, at most ``most``,
     until the mean flow velocity changes by less than ``develop_tolerance`` between two windows
     (T-23), appending each window's mean to ``flux``; ``fields``: bin the fields of each window
     (the last one's are kept); ``judged``: the first window is judged against the last of
@@ -402,14 +412,15 @@ def _windows(
         nx = max(1, round(cfg.channel.length / cfg.run.field_bin))
         ny = max(1, round(cfg.channel.height / cfg.run.field_bin))
         e.enable_fields(nx, ny, max(1, cfg.run.fields_every))
-    samples = max(1, p.develop_window // 100)
+    steps = p.develop_window if window is None else window
+    samples = max(1, steps // 100)
     fewest = 1 if judged else max(2, p.develop_min_windows)
     for w in range(most):
         if fields:
             e.reset_fields()
         acc = 0.0
         for k in range(samples):
-            run_steps(e, p.develop_window // samples, "flow development")
+            run_steps(e, steps // samples, "flow development")
             t = e.thermo()
             acc += t["px"] / (cfg.system.mass * t["n"])
             if on_sample is not None:
@@ -453,6 +464,7 @@ def _develop(
             max(1, p.develop_max_windows - len(flux)),
             fields=True,
             judged=True,
+            window=p.develop_confirm_window,
             on_sample=on_sample,
         )
     f = e.fields()

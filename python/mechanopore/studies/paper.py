@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mechanopore.config import parse_config
+from mechanopore.config import ProtocolConfig, parse_config
 from mechanopore.engine import SimulationError
 from mechanopore.io.atomic import write_json
 from mechanopore.io.layout import RunFolder
@@ -58,6 +58,11 @@ TILES = 5
 #: whole channel's (2026-12-24).
 FAST_FORCE = 0.5
 FAST_TILES = 2
+#: The straight series' confirming window (``protocol.develop_confirm_window``), as a part of
+#: ``develop_window``: 20 τ of the full study's 100 τ. The segment has met the criterion by then;
+#: the whole channel's 100 τ windows after the tiling moved the mean flow by 0.09–0.4 % and cost
+#: as much as the five segment windows before them (docs/decisions.md).
+CONFIRM_PARTS = 5
 
 
 #: The Verlet skin (rc) of the straight runs at ``FAST_FORCE`` and above, where the default
@@ -85,6 +90,16 @@ def _tiles(width: float | None, force: float) -> int:
     if width is not None:
         return 1
     return FAST_TILES if _fastest(width, force) else TILES
+
+
+def _development(protocol: dict[str, Any], width: float | None, force: float) -> dict[str, Any]:
+    """The development fields of a run's ``protocol``: its tiles, and for a tiled one the
+    confirming window (``CONFIRM_PARTS``)."""
+    tiles = _tiles(width, force)
+    if tiles == 1:
+        return {"develop_tiles": 1}
+    window = protocol.get("develop_window", ProtocolConfig().develop_window)
+    return {"develop_tiles": tiles, "develop_confirm_window": window // CONFIRM_PARTS}
 
 
 class StudyError(RuntimeError):
@@ -185,7 +200,7 @@ def study_runs(
             "channel": _scaled_channel(scale, width),
             "flow": {"body_force": force},
             "capsule": capsule,
-            "protocol": dict(protocol, develop_tiles=_tiles(width, force)),
+            "protocol": dict(protocol, **_development(protocol, width, force)),
             "run": dict(_run_section(run, width, force), seed=seed),
         }
         cfg = parse_config(data)

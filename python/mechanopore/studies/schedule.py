@@ -20,7 +20,8 @@ The cost of a run is estimated from its configuration alone, in particle-steps:
 * **flow development**, counted for the one run that develops a flow the others reuse
   (``protocols.transit.flow_cache_key``), and for none when the cache holds it already: the
   mean of the fewest and most windows, in the segment of 1 / ``develop_tiles`` of the channel
-  (plus one whole window of the channel when tiled).
+  (plus one confirming window of the whole channel when tiled, ``develop_confirm_window``
+  steps).
 
 Only the order changes, never a run: every run is the same whichever worker runs it when.
 """
@@ -71,8 +72,10 @@ def expected_cost(cfg: RunConfig, *, develops: bool) -> float:
     if develops:
         p = cfg.protocol
         windows = 0.5 * (p.develop_min_windows + p.develop_max_windows)
-        tiled = p.develop_tiles > 1
-        cost += n * p.develop_window * (windows / p.develop_tiles + (1.0 if tiled else 0.0))
+        confirm = p.develop_window if p.develop_confirm_window is None else p.develop_confirm_window
+        cost += n * p.develop_window * windows / p.develop_tiles
+        if p.develop_tiles > 1:
+            cost += n * confirm
     return cost
 
 
