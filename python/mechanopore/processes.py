@@ -9,12 +9,20 @@ multiprocessing's resource-tracker helper process; :func:`stop_resource_tracker`
 waits for it, so that nothing is left once the work returns (where a container's init reaps
 no orphans, an orphaned tracker stays a zombie). It is started again if another pool needs
 it.
+
+A pool's workers start with one OpenBLAS thread (``OPENBLAS_NUM_THREADS=1``, unless the
+environment sets it): a pool already fills the cores with one worker each, and the BLAS
+threads that numpy and scipy start in every worker woke for the small products of a transit's
+sampling and spun on the cores the other workers need (0.65 % of a W = 8 transit's CPU samples,
+2026-12-24). The variable is set in this process, which spawns the workers as the work needs
+them; numpy here has read it already, so it changes nothing in this process.
 """
 
 from __future__ import annotations
 
 import contextlib
 import multiprocessing
+import os
 import signal
 import threading
 from collections.abc import Callable, Iterator
@@ -30,7 +38,8 @@ def spawn_pool(
     initargs: tuple[Any, ...] = (),
 ) -> ProcessPoolExecutor:
     """A pool of ``workers`` (at least 1) ``spawn``-started processes, each running
-    ``initializer(*initargs)`` first."""
+    ``initializer(*initargs)`` first, with one OpenBLAS thread (module docs)."""
+    os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
     return ProcessPoolExecutor(
         max_workers=max(1, workers),
         mp_context=multiprocessing.get_context("spawn"),
