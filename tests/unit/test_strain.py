@@ -335,3 +335,21 @@ def test_anchor_option_and_max_x_selection_bias():
     front_bonds = [NC - 1, 0]
     assert wx.strain[0, front_bonds].mean() > 0.008  # ≈ +1.2 % bias at this noise level
     assert abs(wa.strain[0, front_bonds].mean()) < 0.002  # noise level of an 8000-frame mean
+
+
+def test_the_bead_sums_by_einsum_are_numpys_reductions_bit_for_bit():
+    """``area_centroid`` sums over the beads with ``einsum`` (three times as fast over the last
+    axis of two): the same bits as ``mean(axis=-2)`` and ``sum(axis=-2)``, for one frame, many
+    frames and a stack of frame sets, beads of very different magnitudes included."""
+    from mechanopore.analysis.strain import _bead_mean, _cross_terms, area_centroid
+
+    rng = np.random.default_rng(11)
+    for shape in ((80, 2), (500, 80, 2), (3, 7, 33, 2)):
+        b = rng.normal(0.0, 1.0, shape) * 10.0 ** rng.integers(-3, 4, shape) + 250.0
+        np.testing.assert_array_equal(_bead_mean(b), b.mean(axis=-2))
+        ref = b.mean(axis=-2)
+        r, cross = _cross_terms(b)
+        nxt = np.roll(r, -1, axis=-2)
+        num = ((r + nxt) * cross[..., None]).sum(axis=-2)
+        want = ref + num / (6.0 * (0.5 * cross.sum(axis=-1))[..., None])
+        np.testing.assert_array_equal(area_centroid(b), want)

@@ -80,10 +80,16 @@ def _beads(beads: np.ndarray) -> np.ndarray:
     return b
 
 
+def _bead_mean(b: np.ndarray) -> np.ndarray:
+    """The mean over the beads (axis −2), shape (..., 2): ``b.mean(axis=-2)``'s sums in the
+    same order, by ``einsum``, which runs three to four times as fast over a last axis of two
+    (numpy's reduction over the middle axis loops over that axis of two innermost)."""
+    return np.einsum("...kd->...d", b) / b.shape[-2]
+
+
 def _cross_terms(b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Coordinates relative to the bead mean (for round-off) and the shoelace terms cross_k."""
-    ref = b.mean(axis=-2, keepdims=True)
-    r = b - ref
+    r = b - _bead_mean(b)[..., None, :]
     nxt = np.roll(r, -1, axis=-2)
     cross = r[..., 0] * nxt[..., 1] - nxt[..., 0] * r[..., 1]
     return r, cross
@@ -107,11 +113,12 @@ def area_centroid(beads: np.ndarray) -> np.ndarray:
     relative to the bead mean, so it is exactly translation-covariant up to round-off.
     """
     b = _beads(beads)
-    ref = b.mean(axis=-2)
+    ref = _bead_mean(b)
     r, cross = _cross_terms(b)
     nxt = np.roll(r, -1, axis=-2)
     area = 0.5 * cross.sum(axis=-1)
-    num = ((r + nxt) * cross[..., None]).sum(axis=-2)
+    # Σ_k (r_k + r_{k+1}) cross_k, summed over k in order (as `.sum(axis=-2)` does)
+    num = np.einsum("...kd,...k->...d", r + nxt, cross)
     return ref + num / (6.0 * area[..., None])
 
 
