@@ -654,6 +654,13 @@ class ProtocolConfig(_Section):
     )
     max_transit_steps: int = Field(600000, ge=1, description="Safety limit of the transit.")
 
+    @property
+    def confirming_window(self) -> int:
+        """The steps of a confirming window: ``develop_confirm_window``, or ``develop_window``
+        where it is not set."""
+        c = self.develop_confirm_window
+        return self.develop_window if c is None else c
+
 
 class RunConfig(_Section):
     """A complete run: every section optional, defaults are the paper's values."""

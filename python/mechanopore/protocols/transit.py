@@ -400,13 +400,12 @@ def _windows(
     on_sample: Callable[[float], None] | None = None,
 ) -> bool:
     """Development windows of ``window`` steps (``cfg.protocol.develop_window`` where None) on
-    ``e``, at most ``most``,
-    until the mean flow velocity changes by less than ``develop_tolerance`` between two windows
-    (T-23), appending each window's mean to ``flux``; ``fields``: bin the fields of each window
-    (the last one's are kept); ``judged``: the first window is judged against the last of
-    ``flux`` already there (a tiled segment's); ``on_sample``: called after each sample with
-    the windows done in all (``flux``'s earlier ones included, the running one in part).
-    Returns whether the criterion was met."""
+    ``e``, at most ``most``, until the mean flow velocity changes by less than
+    ``develop_tolerance`` between two windows (T-23), appending each window's mean to
+    ``flux``; ``fields``: bin the fields of each window (the last one's are kept); ``judged``:
+    the first window is judged against the last of ``flux`` already there (a tiled segment's);
+    ``on_sample``: called after each sample with the windows done in all (``flux``'s earlier
+    ones included, the running one in part). Returns whether the criterion was met."""
     p = cfg.protocol
     if fields:
         nx = max(1, round(cfg.channel.length / cfg.run.field_bin))
@@ -464,7 +463,7 @@ def _develop(
             max(1, p.develop_max_windows - len(flux)),
             fields=True,
             judged=True,
-            window=p.develop_confirm_window,
+            window=p.confirming_window,
             on_sample=on_sample,
         )
     f = e.fields()

@@ -72,10 +72,9 @@ def expected_cost(cfg: RunConfig, *, develops: bool) -> float:
     if develops:
         p = cfg.protocol
         windows = 0.5 * (p.develop_min_windows + p.develop_max_windows)
-        confirm = p.develop_window if p.develop_confirm_window is None else p.develop_confirm_window
         cost += n * p.develop_window * windows / p.develop_tiles
         if p.develop_tiles > 1:
-            cost += n * confirm
+            cost += n * p.confirming_window
     return cost
 
 
