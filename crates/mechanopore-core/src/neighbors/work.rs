@@ -1,7 +1,9 @@
 //! The working arrays of a force evaluation, in the state's own order (which is the cell order
-//! of the last list rebuild): the predicted velocities and spins that the force loops read, the
-//! forces and torques they add to, and the raw pointers through which parallel tasks write their
-//! disjoint slots. Positions, identifiers and kinds are read from the state itself.
+//! of the last list rebuild): the predicted velocities and spins that the force loops read (with
+//! a copy of each particle's identifier and kind, [`tag`], for the pair loop's batch
+//! preparation), the forces and torques they add to, and the raw pointers through which parallel
+//! tasks write their disjoint slots. Positions are read from the state itself, and so are the
+//! identifiers and kinds everywhere but in that preparation.
 //!
 //! A particle's new force and torque are one 32-byte slot, (fx, fy, torque, 0) ([`Slot`]),
 //! instead of three arrays: the pair scatter then adds a pair's force to slot i and its reaction
