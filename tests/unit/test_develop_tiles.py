@@ -138,23 +138,30 @@ def test_a_tiled_development_gives_the_untiled_flow_at_less_cost():
 
 def test_the_paper_study_tiles_its_straight_runs_and_the_fastest_in_halves():
     """The paper study's straight flows develop in fifths, the never-steady f = 0.5 one in
-    halves (in a fifth it blows up, docs/decisions.md), the constrictions' whole; every
-    segment is at least as long as the channel is high, and every tiled flow is confirmed in
-    a fifth of a window."""
+    halves (in a fifth it blows up, docs/decisions.md) and in at most three windows (its
+    limit cycle never meets the criterion), the constrictions' whole; every segment is at
+    least as long as the channel is high, and every tiled flow is confirmed in a fifth of a
+    window."""
     from mechanopore.studies.paper import (
         CONFIRM_PARTS,
         FAST_FORCE,
         FAST_TILES,
+        FAST_WINDOWS,
         TILES,
         study_runs,
     )
 
     for quick in (False, True):
+        most = 3 if quick else 6  # the study's develop_max_windows
         for r in study_runs(quick=quick, seeds=1):
             cfg = parse_config(r.config)
             k = cfg.protocol.develop_tiles
             force = cfg.flow.body_force
             confirm = cfg.protocol.develop_confirm_window
+            fast = r.series == "straight" and force >= FAST_FORCE
+            windows = min(most, FAST_WINDOWS) if fast else most
+            assert cfg.protocol.develop_max_windows == windows, r.name
+            assert cfg.protocol.develop_min_windows <= windows, r.name
             if r.series == "constriction":
                 assert k == 1 and confirm is None, r.name
             else:

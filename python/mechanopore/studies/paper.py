@@ -58,6 +58,11 @@ TILES = 5
 #: whole channel's (2026-12-24).
 FAST_FORCE = 0.5
 FAST_TILES = 2
+#: The fastest straight flows' most development windows (``protocol.develop_max_windows``).
+#: Their flow is a limit cycle from the second window on (the f = 0.5 flux went 14.4, 28.8,
+#: 22.8, 29.0, 22.8, 28.9 rc²/τ in six windows, 2026-12-24), so the 2 % criterion is never met
+#: and the windows after the third only cost time: a seventh of the study's development work.
+FAST_WINDOWS = 3
 #: The straight series' confirming window (``protocol.develop_confirm_window``), as a part of
 #: ``develop_window``: 20 τ of the full study's 100 τ. The segment has met the criterion by then;
 #: the whole channel's 100 τ windows after the tiling moved the mean flow by 0.09–0.4 % and cost
@@ -93,13 +98,18 @@ def _tiles(width: float | None, force: float) -> int:
 
 
 def _development(protocol: dict[str, Any], width: float | None, force: float) -> dict[str, Any]:
-    """The development fields of a run's ``protocol``: its tiles, and for a tiled one the
-    confirming window (``CONFIRM_PARTS``)."""
+    """The development fields of a run's ``protocol``: its tiles, for a tiled one the
+    confirming window (``CONFIRM_PARTS``), and for the fastest flows at most
+    ``FAST_WINDOWS`` windows."""
     tiles = _tiles(width, force)
     if tiles == 1:
         return {"develop_tiles": 1}
     window = protocol.get("develop_window", ProtocolConfig().develop_window)
-    return {"develop_tiles": tiles, "develop_confirm_window": window // CONFIRM_PARTS}
+    fields = {"develop_tiles": tiles, "develop_confirm_window": window // CONFIRM_PARTS}
+    if _fastest(width, force):
+        most = protocol.get("develop_max_windows", ProtocolConfig().develop_max_windows)
+        fields["develop_max_windows"] = min(most, FAST_WINDOWS)
+    return fields
 
 
 class StudyError(RuntimeError):
