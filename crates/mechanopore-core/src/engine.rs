@@ -89,8 +89,9 @@ pub struct Engine {
     /// by the drift; `forces/wall.rs` skips the wall search there). Valid for the forces of a
     /// step only if no rebuild permuted the arrays after the drift.
     far_from_walls: Vec<u8>,
-    /// Whether the last force evaluation left the body force of the particles flagged in
-    /// `far_from_walls` to the kick (`WallCtx::add_forces`).
+    /// Whether the last force evaluation left the body force to the kick: of the particles
+    /// flagged in `far_from_walls` (`WallCtx::add_forces`), or of every particle in a box
+    /// without walls (no wall pass).
     body_in_kick: bool,
     /// The bounce candidates of the next step's drift, when the last step's fused tail has
     /// done it (only between the steps of one `run`).
@@ -190,7 +191,7 @@ impl Engine {
             e.rebuild_list(false);
         }
         if recompute_forces {
-            e.compute_forces(0.0, false, false);
+            e.compute_forces(0.0, false, false, false);
             store_forces(&mut e.st, &e.work, e.model.spin);
         }
         Ok(e)
@@ -449,7 +450,7 @@ impl Engine {
             flags_valid = false;
             fresh = false;
         }
-        self.compute_forces(lambda_dt, flags_valid, fresh);
+        self.compute_forces(lambda_dt, flags_valid, fresh, true);
         let sample = self
             .fields
             .as_ref()
@@ -473,6 +474,9 @@ impl Engine {
         let kick = Kick::of(&self.model);
         if !self.body_in_kick {
             return kick;
+        }
+        if self.model.polylines.is_empty() {
+            return kick.with_body_everywhere(self.model.body_force);
         }
         assert!(self.far_from_walls.len() >= self.st.len());
         let far = SyncPtr(self.far_from_walls.as_mut_ptr());
@@ -599,7 +603,15 @@ impl Engine {
     /// Computes the predicted velocities (ṽ = v + λΔt F/m; `lambda_dt` = λΔt) and evaluates
     /// all forces into `work.f*` (the state's order) through the current list. `flags_valid`:
     /// `far_from_walls` holds the flags of the current positions (the drift's, no rebuild since).
-    fn compute_forces(&mut self, lambda_dt: f64, flags_valid: bool, predicted: bool) {
+    /// `for_kick`: the step's kick follows and may add the body force (`body_in_kick`), so that
+    /// in a box without walls there is no wall pass at all.
+    fn compute_forces(
+        &mut self,
+        lambda_dt: f64,
+        flags_valid: bool,
+        predicted: bool,
+        for_kick: bool,
+    ) {
         if !predicted {
             predict(&self.pool, &self.st, &self.model, lambda_dt, &mut self.work);
         }
@@ -618,12 +630,21 @@ impl Engine {
             .list
             .add_pair_forces(&self.pool, &self.st, &mut self.work, &setup);
         virial += self.long_pairs_and_membranes();
+        let has_walls = !self.model.polylines.is_empty();
+        if for_kick && !has_walls {
+            // no walls: every particle's term is the body force alone, which the kick adds
+            // (`Kick::with_body_everywhere`) as the wall pass would; the pass's virial is 0
+            virial += 0.0;
+            self.body_in_kick = true;
+            self.virial = virial;
+            return;
+        }
         // walls and body force, per particle
         let wc = WallCtx::new(&self.walls, self.wall, &self.model, self.step);
         let far = flags_valid.then_some(self.far_from_walls.as_slice());
         virial += wc.add_forces(&self.pool, &self.st, &mut self.work, far);
         // the far particles' body force is the kick's to add (`add_forces`)
-        self.body_in_kick = flags_valid && !self.model.polylines.is_empty();
+        self.body_in_kick = flags_valid && has_walls;
         self.virial = virial;
     }
 
@@ -662,7 +683,7 @@ impl Engine {
     /// of the current step, through the neighbour list; the state's order. The state is not
     /// changed.
     pub fn evaluate_forces(&mut self) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-        self.compute_forces(0.0, false, false);
+        self.compute_forces(0.0, false, false, false);
         self.work.forces()
     }
 
@@ -684,5 +705,86 @@ impl Engine {
     /// Signed distances of a point to every wall polyline (positive in the fluid).
     pub fn wall_distances(&self, x: f64, y: f64) -> Vec<f64> {
         self.walls.signed_distances(self.model.lx, x, y)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A random fluid at ρ = 3 with thermal velocities and spins.
+    fn fluid(m: &Model, seed: u64) -> State {
+        let mut u = crate::testing::uniform(seed);
+        let mut s = State::default();
+        for i in 0..(3.0 * m.lx * m.ly) as usize {
+            s.x.push(u() * m.lx);
+            s.y.push(u() * m.ly);
+            for v in [&mut s.vx, &mut s.vy, &mut s.spin] {
+                v.push(0.6 * (u() - 0.5));
+            }
+            for f in [&mut s.fx, &mut s.fy, &mut s.torque] {
+                f.push(0.0);
+            }
+            s.id.push(i as u32);
+            s.kind.push(0);
+        }
+        s
+    }
+
+    /// In a box without walls a step has no wall pass: the kick adds the body force to every
+    /// particle (`Kick::with_body_everywhere`). The kicked velocities, spins and stored forces
+    /// are bitwise those of the wall pass's body force followed by a plain kick (the force
+    /// evaluation outside a step), the slots lack exactly the body force, and a zero body
+    /// force still turns a −0.0 force into +0.0 as the wall pass's addition did. On one and two
+    /// threads, with and without spin.
+    #[test]
+    fn without_walls_the_kick_adds_the_body_force_as_the_wall_pass_did() {
+        for (spin, threads, bf) in [
+            (true, 1, [0.13, -0.07]),
+            (false, 2, [0.13, -0.07]),
+            (true, 2, [0.0, 0.0]),
+        ] {
+            let mut m = Model::paper_fluid(12.0, 9.0, true, vec![]);
+            m.spin = spin;
+            m.body_force = bf;
+            let s = fluid(&m, 5);
+            let lambda_dt = m.lambda * m.dt;
+            let mut a = Engine::new(m.clone(), s.clone(), 0, threads, true).unwrap();
+            let mut b = Engine::new(m, s, 0, threads, true).unwrap();
+            a.compute_forces(lambda_dt, false, false, true);
+            b.compute_forces(lambda_dt, false, false, false);
+            assert!(a.body_in_kick && !b.body_in_kick);
+            for k in 0..a.work.f.len() {
+                let (fa, fb) = (a.work.f[k].0, b.work.f[k].0);
+                assert_eq!((fa[0] + bf[0]).to_bits(), fb[0].to_bits(), "slot {k}");
+                assert_eq!((fa[1] + bf[1]).to_bits(), fb[1].to_bits(), "slot {k}");
+                assert_eq!((fa[2] + 0.0).to_bits(), fb[2].to_bits(), "slot {k}");
+            }
+            // a force that sums to −0.0 (the wall pass would have added the body force to it)
+            a.work.f[3].0[0] = -0.0;
+            b.work.f[3].0[0] = -0.0 + bf[0];
+            for e in [&mut a, &mut b] {
+                let kick = e.kick();
+                kick.apply(&e.pool, &mut e.st, &e.work);
+            }
+            for (x, y) in [
+                (&a.st.vx, &b.st.vx),
+                (&a.st.vy, &b.st.vy),
+                (&a.st.spin, &b.st.spin),
+                (&a.st.fx, &b.st.fx),
+                (&a.st.fy, &b.st.fy),
+                (&a.st.torque, &b.st.torque),
+            ] {
+                let bits = |v: &Vec<f64>| v.iter().map(|w| w.to_bits()).collect::<Vec<_>>();
+                assert_eq!(
+                    bits(x),
+                    bits(y),
+                    "spin {spin}, {threads} threads, bf {bf:?}"
+                );
+            }
+            if bf == [0.0, 0.0] {
+                assert_eq!(a.st.fx[3].to_bits(), 0.0f64.to_bits(), "−0.0 + 0.0 is +0.0");
+            }
+        }
     }
 }

@@ -217,7 +217,9 @@ impl<'a> WallCtx<'a> {
     /// as the drift records it): their term is the body force alone, what the search would give
     /// them, and it is left to the kick, which adds it as `Slot::add` would
     /// (`Kick::with_body`): a pass over nine in ten slots less. Without `far` (or without
-    /// walls) every particle's term is added here.
+    /// walls) every particle's term is added here; a step in a box without walls does not call
+    /// this pass at all, and its kick adds every particle's body force
+    /// (`Kick::with_body_everywhere`).
     pub(crate) fn add_forces(
         &self,
         pool: &Pool,

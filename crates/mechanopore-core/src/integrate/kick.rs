@@ -2,7 +2,8 @@
 //! and the store of the new forces F', τ' into the state, in the same pass (the workspace's slots
 //! are in the state's order: no scatter). Where the wall pass left the body force of the
 //! particles far from every wall out of their slots, the kick adds it first
-//! ([`Kick::with_body`]).
+//! ([`Kick::with_body`]); in a box without walls, where a step has no wall pass, it adds it to
+//! every particle ([`Kick::with_body_everywhere`]).
 
 use std::ops::Range;
 
@@ -18,9 +19,20 @@ pub(crate) struct Kick {
     inv_m: f64,
     inv_i: f64,
     spin_on: bool,
-    /// Where the wall pass left the body force of the particles far from every wall to the kick
-    /// ([`Kick::with_body`]): their flags (1: far) and the body force.
-    body: Option<(SyncPtr<u8>, [f64; 2])>,
+    /// The body force the force evaluation left to the kick, and to which particles.
+    body: Body,
+}
+
+/// Which particles' body force the kick adds to their new force (the force evaluation left it
+/// out of their slots).
+#[derive(Clone, Copy)]
+enum Body {
+    /// None: every slot holds its whole force.
+    None,
+    /// The particles flagged 1 (far from every wall), [`Kick::with_body`].
+    Far(SyncPtr<u8>, [f64; 2]),
+    /// Every particle, [`Kick::with_body_everywhere`].
+    All([f64; 2]),
 }
 
 impl Kick {
@@ -30,7 +42,7 @@ impl Kick {
             inv_m: 1.0 / model.mass,
             inv_i: 1.0 / model.inertia,
             spin_on: model.spin,
-            body: None,
+            body: Body::None,
         }
     }
 
@@ -40,7 +52,17 @@ impl Kick {
     /// is not written) for the indices a chunk kicks while it kicks them.
     pub(crate) fn with_body(self, far: SyncPtr<u8>, bf: [f64; 2]) -> Kick {
         Kick {
-            body: Some((far, bf)),
+            body: Body::Far(far, bf),
+            ..self
+        }
+    }
+
+    /// The kick that first adds the body force `bf` to the new force of every particle (as
+    /// `Slot::add` would: the same additions, + 0.0 to the torque), for a force evaluation that
+    /// had no wall pass (a box without walls).
+    pub(crate) fn with_body_everywhere(self, bf: [f64; 2]) -> Kick {
+        Kick {
+            body: Body::All(bf),
             ..self
         }
     }
@@ -75,7 +97,7 @@ impl Kick {
         let new = &new[..vx.len()];
         let arrays = (vx, vy, spin, fx, fy, tq);
         match self.body {
-            Some((far, bf)) => {
+            Body::Far(far, bf) => {
                 // SAFETY: as the arrays above (the caller's contract, `with_body`).
                 let far = far.slice(r);
                 self.each(arrays, |k| {
@@ -87,7 +109,11 @@ impl Kick {
                     }
                 });
             }
-            None => self.each(arrays, |k| {
+            Body::All(bf) => self.each(arrays, |k| {
+                let [a, b, c, _] = new[k].0;
+                (a + bf[0], b + bf[1], c + 0.0)
+            }),
+            Body::None => self.each(arrays, |k| {
                 let [a, b, c, _] = new[k].0;
                 (a, b, c)
             }),
