@@ -712,23 +712,17 @@ impl Engine {
 mod tests {
     use super::*;
 
-    /// A random fluid at ρ = 3 with thermal velocities and spins.
+    /// A random fluid at ρ = 3 with random velocities and spins.
     fn fluid(m: &Model, seed: u64) -> State {
-        let mut u = crate::testing::uniform(seed);
-        let mut s = State::default();
-        for i in 0..(3.0 * m.lx * m.ly) as usize {
-            s.x.push(u() * m.lx);
-            s.y.push(u() * m.ly);
-            for v in [&mut s.vx, &mut s.vy, &mut s.spin] {
-                v.push(0.6 * (u() - 0.5));
-            }
-            for f in [&mut s.fx, &mut s.fy, &mut s.torque] {
-                f.push(0.0);
-            }
-            s.id.push(i as u32);
-            s.kind.push(0);
-        }
-        s
+        let (mut at, mut speed) = (
+            crate::testing::uniform(seed),
+            crate::testing::uniform(!seed),
+        );
+        let n = (3.0 * m.lx * m.ly) as usize;
+        let positions: Vec<(f64, f64)> = (0..n).map(|_| (at() * m.lx, at() * m.ly)).collect();
+        crate::testing::particles(positions.into_iter(), || {
+            [0.0; 3].map(|_: f64| 0.6 * (speed() - 0.5))
+        })
     }
 
     /// In a box without walls a step has no wall pass: the kick adds the body force to every

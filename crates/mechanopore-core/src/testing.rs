@@ -1,6 +1,7 @@
 //! Fixtures shared by the crate's unit tests (compiled for tests only).
 
 use crate::model::{FluidSide, PolylineModel};
+use crate::state::State;
 
 /// A reproducible stream of uniform numbers in [0, 1) (a 64-bit LCG, its top 53 bits).
 pub(crate) fn uniform(seed: u64) -> impl FnMut() -> f64 {
@@ -35,4 +36,27 @@ pub(crate) fn paper_constriction() -> Vec<PolylineModel> {
             velocity: [0.0, 0.0],
         })
         .collect()
+}
+
+/// Particles of kind 0 at `positions`, identifiers in order, each with the velocity and spin
+/// (vx, vy, ω) that `motion` gives it, forces and torques 0.
+pub(crate) fn particles(
+    positions: impl Iterator<Item = (f64, f64)>,
+    mut motion: impl FnMut() -> [f64; 3],
+) -> State {
+    let mut st = State::default();
+    for (k, (x, y)) in positions.enumerate() {
+        st.x.push(x);
+        st.y.push(y);
+        let [vx, vy, w] = motion();
+        st.vx.push(vx);
+        st.vy.push(vy);
+        st.spin.push(w);
+        for f in [&mut st.fx, &mut st.fy, &mut st.torque] {
+            f.push(0.0);
+        }
+        st.id.push(k as u32);
+        st.kind.push(0);
+    }
+    st
 }

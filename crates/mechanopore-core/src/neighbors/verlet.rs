@@ -1757,20 +1757,7 @@ mod tests {
 
     /// Particles of kind 0 at rest at `positions`, identifiers in order.
     fn at_rest(positions: impl Iterator<Item = (f64, f64)>) -> State {
-        let mut st = State::default();
-        for (k, (x, y)) in positions.enumerate() {
-            st.x.push(x);
-            st.y.push(y);
-            for v in [&mut st.vx, &mut st.vy, &mut st.spin] {
-                v.push(0.0);
-            }
-            for v in [&mut st.fx, &mut st.fy, &mut st.torque] {
-                v.push(0.0);
-            }
-            st.id.push(k as u32);
-            st.kind.push(0);
-        }
-        st
+        crate::testing::particles(positions, || [0.0; 3])
     }
 
     /// The rebuild decision with the drift's first pass (`needs_rebuild_from`, which also skips
