@@ -61,7 +61,7 @@ FAST_TILES = 2
 #: The fastest straight flows' most development windows (``protocol.develop_max_windows``).
 #: Their flow is a limit cycle from the second window on (the f = 0.5 flux went 14.4, 28.8,
 #: 22.8, 29.0, 22.8, 28.9 rc²/τ in six windows, 2026-12-24), so the 2 % criterion is never met
-#: and the windows after the third only cost time: a seventh of the study's development work.
+#: and the windows after the third only cost time: a tenth of the study's development work.
 FAST_WINDOWS = 3
 #: The straight series' confirming window (``protocol.develop_confirm_window``), as a part of
 #: ``develop_window``: 20 τ of the full study's 100 τ. The segment has met the criterion by then;
