@@ -101,13 +101,14 @@ def _development(protocol: dict[str, Any], width: float | None, force: float) ->
     """The development fields of a run's ``protocol``: its tiles, for a tiled one the
     confirming window (``CONFIRM_PARTS``), and for the fastest flows at most
     ``FAST_WINDOWS`` windows."""
+    defaults = ProtocolConfig()
     tiles = _tiles(width, force)
-    if tiles == 1:
-        return {"develop_tiles": 1}
-    window = protocol.get("develop_window", ProtocolConfig().develop_window)
-    fields = {"develop_tiles": tiles, "develop_confirm_window": window // CONFIRM_PARTS}
+    fields: dict[str, Any] = {"develop_tiles": tiles}
+    if tiles > 1:
+        window = protocol.get("develop_window", defaults.develop_window)
+        fields["develop_confirm_window"] = window // CONFIRM_PARTS
     if _fastest(width, force):
-        most = protocol.get("develop_max_windows", ProtocolConfig().develop_max_windows)
+        most = protocol.get("develop_max_windows", defaults.develop_max_windows)
         fields["develop_max_windows"] = min(most, FAST_WINDOWS)
     return fields
 
